@@ -1,0 +1,158 @@
+"""Problem registry: ids like ``arm-ig:robot=panda`` or ``arm-two-walls:N=20,friction=noslip``.
+
+A family module registers a builder with its declared parameters; the registry parses ids,
+checks every parameter (unknown name, wrong type, out of range -> BadInput), fills defaults and
+gives the canonical id (all parameters, sorted) that run keys are made of. Compiled NLPs are
+cached per (canonical id, formulation) within a process: CasADi differentiation of a robot
+model costs far more than a solve of a small IG problem.
+"""
+
+from __future__ import annotations
+
+import functools
+import importlib
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+from robobench.nlp import NLP, ProblemDef, compile_nlp
+from robobench.solvers.base import BadInput, did_you_mean
+
+#: modules that register problems when imported
+FAMILY_MODULES = (
+    "robobench.problems.ig",
+    "robobench.problems.classic",
+    "robobench.problems.trajectory",
+    "robobench.problems.contact",
+    "robobench.problems.mpcc",
+)
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """A problem parameter: type, default, allowed values or range, and what it means."""
+
+    type: type
+    default: Any
+    doc: str = ""
+    choices: tuple[Any, ...] | None = None
+    low: float | None = None
+    high: float | None = None
+
+    def convert(self, problem: str, name: str, raw: Any) -> Any:
+        try:
+            if self.type is bool and isinstance(raw, str):
+                if raw.lower() not in ("0", "1", "true", "false"):
+                    raise ValueError
+                value = raw.lower() in ("1", "true")
+            elif self.type is int and isinstance(raw, str):
+                value = int(raw)
+            else:
+                value = self.type(raw)
+        except (TypeError, ValueError):
+            raise BadInput(f"problem {problem!r}: parameter {name!r} expects "
+                           f"{self.type.__name__}, got {raw!r}") from None
+        if self.choices is not None and value not in self.choices:
+            raise BadInput(f"problem {problem!r}: parameter {name}={raw!r} not in "
+                           f"{{{', '.join(map(str, self.choices))}}}"
+                           f"{did_you_mean(str(raw), map(str, self.choices))}")
+        if self.low is not None and value < self.low or self.high is not None and value > self.high:
+            raise BadInput(f"problem {problem!r}: parameter {name}={raw!r} out of range "
+                           f"[{self.low}, {self.high}]")
+        return value
+
+
+@dataclass(frozen=True)
+class ProblemSpec:
+    name: str
+    family: str
+    builder: Callable[..., ProblemDef]
+    params: dict[str, ParamSpec] = field(default_factory=dict)
+    doc: str = ""
+
+
+_PROBLEMS: dict[str, ProblemSpec] = {}
+_loaded = False
+
+
+def register_problem(name: str, family: str, params: dict[str, ParamSpec] | None = None
+                     ) -> Callable[[Callable[..., ProblemDef]], Callable[..., ProblemDef]]:
+    """Decorator: register ``builder(**params) -> ProblemDef`` under ``name``."""
+
+    def deco(builder: Callable[..., ProblemDef]) -> Callable[..., ProblemDef]:
+        doc = (builder.__doc__ or "").strip().splitlines()
+        _PROBLEMS[name] = ProblemSpec(name, family, builder, dict(params or {}),
+                                      doc[0] if doc else "")
+        return builder
+
+    return deco
+
+
+def _load_families() -> None:
+    global _loaded
+    if _loaded:
+        return
+    _loaded = True
+    for mod in FAMILY_MODULES:
+        try:
+            importlib.import_module(mod)
+        except ModuleNotFoundError as exc:
+            if exc.name != mod:  # a family that exists but fails to import is a real bug
+                raise
+
+
+def problem_names() -> list[str]:
+    _load_families()
+    return sorted(_PROBLEMS)
+
+
+def get_problem_spec(name: str) -> ProblemSpec:
+    _load_families()
+    if name not in _PROBLEMS:
+        raise BadInput(f"unknown problem {name!r}{did_you_mean(name, _PROBLEMS)}")
+    return _PROBLEMS[name]
+
+
+def parse_problem_id(problem_id: str) -> tuple[ProblemSpec, dict[str, Any], str]:
+    """``'name:k=v,k=v'`` -> (spec, all parameters with defaults, canonical id)."""
+    name, _, rest = problem_id.strip().partition(":")
+    spec = get_problem_spec(name)
+    given: dict[str, str] = {}
+    if rest:
+        for item in rest.split(","):
+            k, eq, v = item.partition("=")
+            k = k.strip()
+            if not eq or not k:
+                raise BadInput(f"problem {name!r}: parameter {item!r} is not of the form k=v")
+            if k not in spec.params:
+                raise BadInput(f"problem {name!r} has no parameter {k!r}"
+                               f"{did_you_mean(k, spec.params)}; it takes: "
+                               f"{', '.join(spec.params) or 'none'}")
+            given[k] = v.strip()
+    params = {k: s.default for k, s in spec.params.items()}
+    for k, v in given.items():
+        params[k] = spec.params[k].convert(name, k, v)
+    canon = name + (":" + ",".join(f"{k}={params[k]}" for k in sorted(params)) if params else "")
+    return spec, params, canon
+
+
+def build_problem(problem_id: str, formulation: str = "product-eq") -> NLP:
+    """The compiled NLP for a problem id (cached per canonical id and formulation)."""
+    spec, params, canon = parse_problem_id(problem_id)
+    try:
+        from robobench.nlp import parse_formulation
+
+        parse_formulation(formulation)
+    except ValueError as exc:
+        raise BadInput(str(exc)) from None
+    return _compiled(canon, formulation).copy()
+
+
+@functools.lru_cache(maxsize=64)
+def _compiled(canon: str, formulation: str) -> NLP:
+    spec, params, _ = parse_problem_id(canon)
+    definition = spec.builder(**params)
+    definition.params = dict(params)
+    definition.name = canon
+    definition.family = spec.family
+    return compile_nlp(definition, formulation)
