@@ -12,7 +12,7 @@ Measures (all max-norms)::
                    returned, or they fail, with sign-constrained least-squares multipliers on
                    the active set (``stationarity_source`` says which were used)
     complementarity  max over inequality rows and bounds of |lam_i| * distance to the bound the
-                   sign of lam_i points at (|lam_i| itself when that bound is infinite: a wrong sign)
+                   sign of lam_i points at (|lam_i| when that bound is infinite: a wrong sign)
     mpcc_residual  max_k |min(G_k, H_k)| over the declared complementarity pairs
 
 Default tolerances (:class:`Tolerances`): 1e-6 on scaled primal infeasibility, on scaled

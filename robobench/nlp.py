@@ -360,7 +360,7 @@ class NLP:
                              shape=(self.m, self.n))
 
     def hess_values(self, x: np.ndarray, lam_g: np.ndarray, sigma: float = 1.0) -> np.ndarray:
-        """Nonzeros of the lower triangle of sigma*H_f + sum lam_i H_gi, at (hess_rows, hess_cols)."""
+        """Nonzeros of the lower triangle of sigma*H_f + sum lam_i H_gi (hess_rows, hess_cols)."""
         self.counters.n_hess += 1
         lam = np.zeros(self.m) if lam_g is None else lam_g
         return self._hess(x, self.p, np.array([sigma]), lam)[0].copy()
@@ -461,7 +461,7 @@ class NLP:
 
     # ---------------------------------------------------------------- helpers for adapters
     def bound_masks(self) -> dict[str, np.ndarray]:
-        """Row masks of g: equality, lower-only, upper-only, two-sided range (NLPModels' jfix...)."""
+        """Row masks of g: equality, lower-only, upper-only, range (NLPModels' jfix, ...)."""
         fl, fu = np.isfinite(self.lbg), np.isfinite(self.ubg)
         eq = self.lbg == self.ubg
         return {"eq": eq, "low": fl & ~fu, "upp": fu & ~fl, "rng": fl & fu & ~eq,

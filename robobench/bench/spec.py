@@ -1,0 +1,83 @@
+"""Run specifications: what one run is, its deterministic key, and solver strings.
+
+A solver may be written with options, ``al[inner=lbfgsb,warm=lsq]``, in suites and on the
+command line (benchopt's ``-s solver[param=value]``). A :class:`RunSpec` is fully resolved:
+canonical problem id, formulation, solver name and options, start, seed, disturbance, and for
+warm starts the key of the stored run whose solution is the start.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+from robobench.bench.store import run_key
+from robobench.solvers.base import BadInput
+
+STARTS = ("reference", "random", "warm")
+MPCC_HOMOTOPY = "relax-homotopy"
+
+
+def parse_solver_string(text: str) -> tuple[str, dict[str, str]]:
+    """``'al[inner=tron,warm=lsq]'`` -> ``('al', {'inner': 'tron', 'warm': 'lsq'})``."""
+    text = text.strip()
+    if "[" not in text:
+        return text, {}
+    if not text.endswith("]"):
+        raise BadInput(f"solver {text!r}: expected name[k=v,...]")
+    name, _, inner = text[:-1].partition("[")
+    opts: dict[str, str] = {}
+    for item in filter(None, (s.strip() for s in inner.split(","))):
+        k, eq, v = item.partition("=")
+        if not eq or not k.strip():
+            raise BadInput(f"solver {text!r}: option {item!r} is not of the form k=v")
+        opts[k.strip()] = v.strip()
+    return name.strip(), opts
+
+
+def parse_kv(items: tuple[str, ...] | list[str]) -> dict[str, str]:
+    """``['k=v', ...]`` from repeated --option flags."""
+    out = {}
+    for item in items:
+        k, eq, v = item.partition("=")
+        if not eq or not k.strip():
+            raise BadInput(f"option {item!r} is not of the form k=v")
+        out[k.strip()] = v.strip()
+    return out
+
+
+@dataclass
+class RunSpec:
+    study: str
+    problem: str              # canonical id
+    solver: str
+    options: dict[str, Any] = field(default_factory=dict)   # converted by the adapter
+    formulation: str = "product-eq"
+    start: str = "random"
+    seed: int = 0
+    disturbance: float = 0.0
+    warm_from: str = ""        # run_key of the stored run whose solution starts this one
+    timeout: float = 120.0
+    #: "phase" orders dependent runs: references (0) before warm starts (1)
+    phase: int = 0
+
+    def key_fields(self) -> dict[str, Any]:
+        """What identifies a run (timeout and phase do not)."""
+        d = asdict(self)
+        d.pop("timeout")
+        d.pop("phase")
+        return d
+
+    @property
+    def key(self) -> str:
+        return run_key(self.key_fields())
+
+    def options_json(self) -> str:
+        return json.dumps(self.options, sort_keys=True, default=str)
+
+    def label(self) -> str:
+        opts = ",".join(f"{k}={v}" for k, v in sorted(self.options.items()))
+        solver = f"{self.solver}[{opts}]" if opts else self.solver
+        extra = f" d={self.disturbance:g}" if self.disturbance else ""
+        return f"{self.problem} {solver} {self.start}#{self.seed}{extra}"

@@ -1,0 +1,195 @@
+"""One run, start to finish, inside a worker process: build, start, solve, verify, make the row.
+
+The worker never writes to the store (the driver does, atomically), so a worker that dies
+mid-run leaves nothing half-written. Solver time is the adapter's own timing of the solve;
+verification (kkt.py) is timed separately as ``verify_time``.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import math
+import time
+import traceback
+from typing import Any
+
+import numpy as np
+
+from robobench import __version__
+from robobench.bench.spec import MPCC_HOMOTOPY, RunSpec
+from robobench.kkt import verify
+from robobench.nlp import NLP, Counters
+from robobench.problems import build_problem
+from robobench.solvers import get_solver
+from robobench.solvers.base import Result, Status
+
+HOMOTOPY_EPS = tuple(10.0 ** -k for k in range(0, 9))  # 1, 0.1, ..., 1e-8
+
+MPCC_RESIDUAL_TOL = 1e-6
+MPCC_F_RTOL = 1e-4
+
+
+def contact_mode(nlp: NLP, x: np.ndarray, tol: float = 1e-6) -> str:
+    """One character per complementarity pair: ``H`` (H = 0, e.g. in contact, force free),
+    ``G`` (G = 0, e.g. no force, separated), ``B`` both zero (biactive, degenerate),
+    ``-`` neither (the pair is violated)."""
+    if nlp.meta.n_comp == 0 or x is None or not np.all(np.isfinite(x)):
+        return ""
+    G, H = nlp.comp_values(x)
+    gz, hz = np.abs(G) <= tol, np.abs(H) <= tol
+    pairs = zip(gz, hz, strict=True)
+    return "".join("B" if a and b else "G" if a else "H" if b else "-" for a, b in pairs)
+
+
+def solved_flag(nlp: NLP, verified: bool, f: float, mpcc_residual: float) -> bool:
+    """Success as the reports count it: verified, and for MPCC problems also complementarity
+    within 1e-6 and the objective within 1e-4 (relative) of the best known value."""
+    if not verified:
+        return False
+    if nlp.meta.n_comp == 0:
+        return True
+    if not mpcc_residual <= MPCC_RESIDUAL_TOL:
+        return False
+    fb = nlp.meta.f_best
+    return fb is None or (math.isfinite(f) and f <= fb + MPCC_F_RTOL * max(1.0, abs(fb)))
+
+
+def build_for(spec: RunSpec) -> NLP:
+    form = "scholtes:1" if spec.formulation == MPCC_HOMOTOPY else spec.formulation
+    nlp = build_problem(spec.problem, form)
+    if spec.disturbance:
+        nlp = nlp.disturb(spec.disturbance, spec.seed)
+    return nlp
+
+
+def start_point(nlp: NLP, spec: RunSpec, warm: dict[str, Any] | None
+                ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
+    if spec.start == "reference":
+        return nlp.x0.copy(), None, None
+    if spec.start == "random":
+        return nlp.random_start(spec.seed), None, None
+    if warm is None or warm.get("x") is None:
+        raise RuntimeError(f"warm start from {spec.warm_from!r}: the reference run is not "
+                           "stored or has no solution")
+    x0 = np.asarray(warm["x"], float)
+    lg = None if warm.get("lam_g") is None else np.asarray(warm["lam_g"], float)
+    lx = None if warm.get("lam_x") is None else np.asarray(warm["lam_x"], float)
+    if lg is not None and lg.size != nlp.m:
+        lg = None
+    if lx is not None and lx.size != nlp.n:
+        lx = None
+    return x0, lg, lx
+
+
+def _solve_homotopy(solver, nlp: NLP, x0, lg0, lx0, options) -> tuple[Result, NLP]:
+    """relax-homotopy: Scholtes relaxations eps = 1, 0.1, ..., 1e-8, each warm-started from the
+    last (Posa et al.; NOSNOC). Counters, iterations and times are totals over the sequence."""
+    total = Counters()
+    wall = cpu = 0.0
+    iters = inner = cg = 0
+    trace: list[dict[str, float]] = []
+    res = None
+    stage = nlp
+    x, lg, lx = x0, lg0, lx0
+    for k, eps in enumerate(HOMOTOPY_EPS):
+        stage = nlp.with_eps(eps)
+        res = solver.solve(stage, x, lg, lx, options)
+        total.add(res.counters)
+        wall += res.wall_time
+        cpu += res.cpu_time
+        iters += res.iterations
+        inner += res.inner_iterations
+        cg += res.cg_iterations
+        base = trace[-1] if trace else {"n_grad": 0, "time": 0.0, "iteration": 0}
+        for row in res.trace:
+            r = dict(row)
+            r["n_grad"] = row.get("n_grad", 0) + base["n_grad"] if trace else row.get("n_grad", 0)
+            r["time"] = row.get("time", 0.0) + (base["time"] if trace else 0.0)
+            r["iteration"] = row.get("iteration", 0) + (base["iteration"] if trace else 0)
+            r["stage"] = k
+            trace.append(r)
+        if res.x is None or not np.all(np.isfinite(res.x)):
+            break
+        x, lg, lx = res.x, res.lam_g, res.lam_x
+    assert res is not None
+    res.counters = total.as_dict()
+    res.wall_time, res.cpu_time = wall, cpu
+    res.iterations, res.inner_iterations, res.cg_iterations = iters, inner, cg
+    res.trace = trace
+    res.message = f"homotopy stage eps={stage.eps_comp:g}: {res.message}"
+    return res, stage
+
+
+def execute(spec: RunSpec, warm: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Run one spec and return {"row": ..., "trace": [...]}; exceptions become error rows."""
+    t_start = time.perf_counter()
+    row: dict[str, Any] = base_row(spec)
+    try:
+        nlp = build_for(spec)
+        row.update(meta_fields(nlp))
+        x0, lg0, lx0 = start_point(nlp, spec, warm)
+        row["x0"] = x0
+        solver = get_solver(spec.solver)()
+        if spec.formulation == MPCC_HOMOTOPY:
+            res, nlp = _solve_homotopy(solver, nlp, x0, lg0, lx0, spec.options)
+        else:
+            res = solver.solve(nlp, x0, lg0, lx0, spec.options)
+    except Exception as exc:
+        row.update(status=Status.ERROR.value, message=f"{type(exc).__name__}: {exc}",
+                   error_reason=_short_tb(exc), verified=False, solved=False)
+        row["harness_time"] = time.perf_counter() - t_start
+        return {"row": row, "trace": []}
+    row.update(result_fields(res))
+    t_v = time.perf_counter()
+    ver = verify(nlp, res.x, res.lam_g, res.lam_x)
+    row["verify_time"] = time.perf_counter() - t_v
+    row.update(ver.as_row())
+    f = ver.f if np.isfinite(ver.f) else res.f
+    row["f"] = f
+    row["solved"] = solved_flag(nlp, ver.verified, f, ver.mpcc_residual)
+    fb = nlp.meta.f_best
+    row["f_best"] = fb
+    row["obj_gap"] = (f - fb) if fb is not None and np.isfinite(f) else None
+    row["contact_mode"] = contact_mode(nlp, res.x)
+    row["harness_time"] = time.perf_counter() - t_start - res.wall_time
+    return {"row": row, "trace": res.trace}
+
+
+def base_row(spec: RunSpec) -> dict[str, Any]:
+    from robobench.bench.environment import thread_settings
+
+    return {
+        "run_key": spec.key, "study": spec.study, "problem": spec.problem,
+        "problem_name": spec.problem.partition(":")[0], "formulation": spec.formulation,
+        "solver": spec.solver, "solver_options": spec.options_json(), "start": spec.start,
+        "seed": spec.seed, "disturbance": spec.disturbance, "warm_from": spec.warm_from,
+        "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "robobench_version": __version__, "threads": thread_settings(),
+        "timeout": spec.timeout, "error_reason": "",
+    }
+
+
+def meta_fields(nlp: NLP) -> dict[str, Any]:
+    m = nlp.meta
+    return {"family": m.family, "robot": m.robot, "n": m.n, "m": m.m, "n_eq": m.n_eq,
+            "n_comp": m.n_comp, "f_best": m.f_best}
+
+
+def result_fields(res: Result) -> dict[str, Any]:
+    c = res.counters
+    status = res.status.value if isinstance(res.status, Status) else str(res.status)
+    return {
+        "status": status, "message": str(res.message)[:2000], "x": res.x,
+        "lam_g": res.lam_g, "lam_x": res.lam_x, "iterations": res.iterations,
+        "inner_iterations": res.inner_iterations, "cg_iterations": res.cg_iterations,
+        "n_f": c.get("n_f", 0), "n_grad": c.get("n_grad", 0), "n_g": c.get("n_g", 0),
+        "n_jac": c.get("n_jac", 0), "n_hess": c.get("n_hess", 0), "counting": res.counting,
+        "wall_time": res.wall_time, "cpu_time": res.cpu_time,
+        "solver_version": res.solver_version, "library_version": res.library_version,
+    }
+
+
+def _short_tb(exc: BaseException) -> str:
+    frames = traceback.extract_tb(exc.__traceback__)
+    where = f" at {frames[-1].filename}:{frames[-1].lineno}" if frames else ""
+    return f"{type(exc).__name__}: {exc}{where}"[:2000]

@@ -1,0 +1,91 @@
+"""Test-only solvers that misbehave on purpose (registered by conftest.py only).
+
+Each misbehaviour must cost exactly one stored failed row, never the study.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import time
+
+import numpy as np
+
+from robobench.solvers.base import Result, Solver, Status
+
+
+class GoodSolver(Solver):
+    """Projected gradient descent on bound-constrained problems: a real, tiny solver."""
+
+    name = "test-good"
+
+    def _solve(self, nlp, x0, lam_g0, lam_x0, opts):
+        x = x0.copy()
+        k = 0
+        for k in range(20000):  # noqa: B007 - k is the iteration count
+            g = nlp.grad(x)
+            xn = np.clip(x - 1e-3 * g, nlp.lbx, nlp.ubx)
+            if np.max(np.abs(xn - x)) < 1e-13:
+                break
+            x = xn
+        return Result(Status.CONVERGED, "projected gradient", x, np.zeros(nlp.m),
+                      None, iterations=k + 1)
+
+
+class SegfaultSolver(Solver):
+    name = "test-segfault"
+
+    def _solve(self, nlp, x0, lam_g0, lam_x0, opts):
+        ctypes.string_at(0)  # dereference NULL: SIGSEGV
+        raise AssertionError("unreachable")
+
+
+class HangSolver(Solver):
+    name = "test-hang"
+
+    def _solve(self, nlp, x0, lam_g0, lam_x0, opts):
+        while True:
+            time.sleep(0.05)
+
+
+class RaiseSolver(Solver):
+    name = "test-raise"
+
+    def _solve(self, nlp, x0, lam_g0, lam_x0, opts):
+        raise ZeroDivisionError("deliberate failure inside the solver")
+
+
+class NaNSolver(Solver):
+    name = "test-nan"
+
+    def _solve(self, nlp, x0, lam_g0, lam_x0, opts):
+        return Result(Status.CONVERGED, "claims success", np.full(nlp.n, np.nan))
+
+
+class ExitSolver(Solver):
+    name = "test-exit"
+
+    def _solve(self, nlp, x0, lam_g0, lam_x0, opts):
+        os._exit(3)
+
+
+class MemorySolver(Solver):
+    name = "test-memory"
+
+    def _solve(self, nlp, x0, lam_g0, lam_x0, opts):
+        hog = []
+        while True:
+            hog.append(np.ones(50_000_000))  # 400 MB a step, until the cap stops it
+
+
+class LiarSolver(Solver):
+    """Claims convergence at the start point: the KKT check must not believe it."""
+
+    name = "test-liar"
+
+    def _solve(self, nlp, x0, lam_g0, lam_x0, opts):
+        return Result(Status.CONVERGED, "optimal (not really)", x0.copy())
+
+
+FAULTY = {c.name: c.__name__ for c in (GoodSolver, SegfaultSolver, HangSolver, RaiseSolver,
+                                       NaNSolver, ExitSolver, MemorySolver, LiarSolver)}
