@@ -36,6 +36,8 @@ def guarded(fn: Callable[..., Any]) -> Callable[..., Any]:
 
         try:
             return fn(*args, **kwargs)
+        except click.ClickException:
+            raise
         except BadInput as exc:
             raise CliError(str(exc)) from None
         except (PermissionError, FileNotFoundError, NotADirectoryError, IsADirectoryError) as exc:
