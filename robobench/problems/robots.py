@@ -129,7 +129,7 @@ class Robot:
     end_effector: str
     feet: tuple[str, ...]
     mass: float
-    _cache: dict[str, Any] = field(default_factory=dict, repr=False)
+    _cache: dict[str, Any] = field(default_factory=dict, init=False, repr=False)
 
     # ------------------------------------------------------------------ symbolic tree
     def _tree(self) -> tuple[ca.SX, list[tuple[ca.SX, ca.SX]]]:
@@ -406,7 +406,7 @@ def _load_hyq() -> tuple[pin.Model, np.ndarray, np.ndarray, np.ndarray]:
 _LOADERS = {"lwr4": _load_lwr4, "panda": _load_panda, "hyq": _load_hyq}
 
 
-@functools.lru_cache(maxsize=None)
+@functools.lru_cache(maxsize=8)  # three robots
 def load_robot(name: str) -> Robot:
     """The robot ``name`` (one of :data:`ROBOTS`), loaded once per process."""
     if name not in _LOADERS:

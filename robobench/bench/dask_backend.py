@@ -1,0 +1,57 @@
+"""Dask distributed backend: the same isolated runs, scheduled on a cluster.
+
+Each task runs :func:`robobench.bench.executor.run_isolated` on one job inside a Dask worker,
+so a run still gets its own forked process with the wall-clock limit and memory cap: a crash
+takes down that fork, never the Dask worker. Results come back to the driver, which alone
+writes the store (the same rows and run_keys as the local backends). ``local:N`` starts a
+LocalCluster of N single-threaded worker processes on this machine.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from typing import Any
+
+from robobench.bench.executor import Job, run_isolated
+from robobench.solvers.base import BadInput
+
+
+def _run_one(job: Job, memory_mb: int) -> dict[str, Any]:
+    from robobench.bench.environment import set_thread_defaults
+
+    set_thread_defaults(1)
+    return next(iter(run_isolated([job], 1, memory_mb)))
+
+
+def run_dask(jobs: list[Job], address: str, memory_mb: int) -> Iterator[dict[str, Any]]:
+    try:
+        import dask
+        from distributed import Client, LocalCluster, as_completed
+    except ImportError:
+        raise BadInput("--dask needs dask and distributed (pip install 'robobench[dask]')"
+                       ) from None
+    # workers must be allowed to fork the per-run processes
+    dask.config.set({"distributed.worker.daemon": False})
+    cluster = None
+    if address.startswith("local"):
+        _, _, n = address.partition(":")
+        try:
+            n_workers = int(n or 2)
+        except ValueError:
+            raise BadInput(f"--dask {address!r}: expected local:N") from None
+        cluster = LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
+                               dashboard_address=None)
+        client = Client(cluster)
+    else:
+        try:
+            client = Client(address, timeout=10)
+        except OSError as exc:
+            raise BadInput(f"cannot reach the Dask scheduler at {address!r}: {exc}") from None
+    try:
+        futures = [client.submit(_run_one, job, memory_mb, pure=False) for job in jobs]
+        for fut in as_completed(futures):
+            yield fut.result()
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
