@@ -4,6 +4,7 @@ an optional backend to import."""
 from __future__ import annotations
 
 import importlib
+import os
 
 from robobench.solvers.base import BadInput, Result, Solver, Status, did_you_mean
 
@@ -19,6 +20,15 @@ _REGISTRY: dict[str, str] = {
     "casadi-alpaqa": "robobench.solvers.casadi_solvers:CasadiAlpaqa",
     "casadi-fatrop": "robobench.solvers.casadi_solvers:CasadiFatrop",
 }
+
+
+def _plugins() -> None:
+    """Extra adapters from ROBOBENCH_SOLVER_PLUGINS="name=module:Class,...": how tests hand
+    their fault-injection solvers to a ``robobench`` subprocess (never set in normal use)."""
+    for item in filter(None, os.environ.get("ROBOBENCH_SOLVER_PLUGINS", "").split(",")):
+        name, _, target = item.partition("=")
+        if name and ":" in target:
+            _REGISTRY[name.strip()] = target.strip()
 
 
 def register_solver(name: str, target: str) -> None:
@@ -51,6 +61,8 @@ def _unavailable(name: str, reason: str) -> type[Solver]:
     Unavailable.name = name
     return Unavailable
 
+
+_plugins()
 
 __all__ = ["BadInput", "Result", "Solver", "Status", "get_solver", "register_solver",
            "solver_names"]
