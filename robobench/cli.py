@@ -89,7 +89,8 @@ def _print_rows(rows: list[dict[str, Any]], title: str) -> None:
     console.print(table)
     groups: dict[tuple[str, str], list[dict[str, Any]]] = {}
     for r in rows:
-        groups.setdefault((r["problem"], r["solver"] + _opts_label(r)), []).append(r)
+        label = r["solver"] + (f"[{_opts_label(r)}]" if _opts_label(r) else "")
+        groups.setdefault((r["problem"], label), []).append(r)
     for (prob, solver), rs in sorted(groups.items()):
         ok = [r for r in rs if r.get("solved")]
         med_g = np.median([r["n_grad"] for r in ok]) if ok else float("nan")
