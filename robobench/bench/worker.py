@@ -29,16 +29,13 @@ MPCC_RESIDUAL_TOL = 1e-6
 MPCC_F_RTOL = 1e-4
 
 
-def contact_mode(nlp: NLP, x: np.ndarray, tol: float = 1e-6) -> str:
-    """One character per complementarity pair: ``H`` (H = 0, e.g. in contact, force free),
-    ``G`` (G = 0, e.g. no force, separated), ``B`` both zero (biactive, degenerate),
-    ``-`` neither (the pair is violated)."""
-    if nlp.meta.n_comp == 0 or x is None or not np.all(np.isfinite(x)):
+def contact_mode(nlp: NLP, x: np.ndarray | None, tol: float = 1e-6) -> str:
+    """The branch a run ended on (robobench.problems.mpcc.contact_mode); "" without a point."""
+    if x is None or not np.all(np.isfinite(x)):
         return ""
-    G, H = nlp.comp_values(x)
-    gz, hz = np.abs(G) <= tol, np.abs(H) <= tol
-    pairs = zip(gz, hz, strict=True)
-    return "".join("B" if a and b else "G" if a else "H" if b else "-" for a, b in pairs)
+    from robobench.problems.mpcc import contact_mode as mode
+
+    return mode(nlp, x, tol)
 
 
 def solved_flag(nlp: NLP, verified: bool, f: float, mpcc_residual: float) -> bool:

@@ -6,8 +6,10 @@ is written from its published statement (the AMPL ``.mod`` file and the paper it
 expressions, with
 
 - the ``.mod`` file's start point as ``x0`` (AMPL starts unset variables at 0),
-- the best known objective of the MacMPEC table as ``f_best`` (for ``scholtes4`` the exact
-  optimum 0 instead of the table's numerical -3.07e-7),
+- the best known objective of the MacMPEC table as ``f_best``, with two documented exceptions:
+  ``scholtes4`` has the exact optimum 0 instead of the table's numerical -3.07e-7, and
+  ``ex9.1.2`` has -16, the optimum once its binary variable is relaxed to a continuous one
+  (MacMPEC's -6.25 needs y binary, which no NLP can express),
 - a box for random starts (``start_lb``/``start_ub``) that contains the solution and the
   interesting part of the feasible set,
 - ``info["solution"]``: a point attaining ``f_best`` (checked by tests/test_mpcc.py), found by
@@ -30,7 +32,6 @@ it as a metric and the contact problems (contact.py) read it as "which feet are 
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from typing import Any
 
@@ -39,9 +40,6 @@ import numpy as np
 
 from robobench.nlp import INF, NLP, ProblemDef
 from robobench.problems.registry import register_problem
-
-#: MacMPEC's f_best for every problem of this module, by MacMPEC name (tests compare to it)
-MACMPEC_F_BEST: dict[str, float] = {}
 
 
 # --------------------------------------------------------------------------------------------
@@ -124,7 +122,6 @@ def _mpcc(name: str, V: _Vars, f: ca.SX, cons: Sequence[tuple[ca.SX, float, floa
           H: Sequence[ca.SX], f_best: float, start_lb: np.ndarray, start_ub: np.ndarray,
           solution: np.ndarray | None, source: str, **info: Any) -> ProblemDef:
     """Assemble a ProblemDef of this family (one place for the common fields)."""
-    MACMPEC_F_BEST[name] = f_best
     g, lbg, ubg = _rows(*cons)
     meta: dict[str, Any] = {"macmpec": name, "source": source, "attained": solution is not None}
     if solution is not None:
@@ -189,7 +186,8 @@ def bard3() -> ProblemDef:
                  lo, hi, sol, "Bard 1988; MacMPEC bard3.mod")
 
 
-_BARD3_SOLUTION = None
+#: from enumerating both branches: x = (0, 2) (x1^2 + 2 x2 <= 4 active), second pair active
+_BARD3_SOLUTION = np.array([0.0, 2.0, 1.875, 0.90625, 0.0, 1.25])
 
 
 @register_problem("mpcc-dempe", "mpcc")
@@ -450,7 +448,7 @@ def jr1() -> ProblemDef:
 @register_problem("mpcc-jr2", "mpcc")
 def jr2() -> ProblemDef:
     """jr2: min (z2-1)^2 + z1^2, 0 <= z2 - z1 ⟂ z2 >= 0; f* = 0.5 at (0.5, 0.5); the origin is
-    a spurious (C-)stationary point that relaxation methods can be attracted to.
+    a spurious M-stationary point (multipliers 0 and -2) that relaxation methods can reach.
 
     Jiang & Ralph 2000; MacMPEC ``jr2.mod``.
     """
@@ -555,17 +553,19 @@ def ex9_1_1() -> ProblemDef:
 
 @register_problem("mpcc-ex9.1.2", "mpcc")
 def ex9_1_2() -> ProblemDef:
-    """ex9.1.2: bilevel LP (Liu & Hart 1994; Floudas et al. 9.2.3), f* = -6.25.
+    """ex9.1.2: bilevel LP (Liu & Hart 1994; Floudas et al. 9.2.3), f* = -16 (continuous y).
 
-    MacMPEC declares the follower's y binary; here (as for every NLP solver run on MacMPEC) it
-    is continuous. -x + y <= 3, x + 2y <= 12, 4x - y <= 12, y >= 0 with slacks s.
+    MacMPEC declares the follower's y binary and lists f = -6.25 (y = 1, x = 3.25). An NLP
+    cannot keep y integer, so y is continuous here, and the continuous problem's global optimum,
+    found by enumerating all 16 branches, is f* = -16 at x = y = 4 (the follower solves
+    min y s.t. -x + y <= 3, x + 2y <= 12, 4x - y <= 12, y >= 0, hence y = max(0, 4x - 12)).
     """
     V = _Vars(x=1, y=1, s=4, l=4)
     x, y, s, l = V["x"], V["y"], V["s"], V["l"]
     cons = [_eq(-x + y + s[0], 3), _eq(x + 2 * y + s[1], 12), _eq(4 * x - y + s[2], 12),
             _eq(-y + s[3]), _eq(l[0] + 2 * l[1] - l[2] - l[3], -1)]
-    return _lpcc("ex9.1.2", V, -x - 3 * y, cons, 4, -6.25, 15.0, free=("y",),
-                 note="y relaxed from binary to continuous")
+    return _lpcc("ex9.1.2", V, -x - 3 * y, cons, 4, -16.0, 15.0,
+                 note="y relaxed from binary to continuous; MacMPEC f = -6.25 for binary y")
 
 
 @register_problem("mpcc-ex9.1.3", "mpcc")
@@ -585,7 +585,7 @@ def ex9_1_3() -> ProblemDef:
              _eq(2 + mu[0] - 0.5 * mu[1] - 0.5 * mu[2] - l[2])]
     cons += [_eq(mu[i] - l[3 + i]) for i in range(3)]
     f = 4 * y[0] - 40 * y[1] - 4 * y[2] - 8 * x[0] - 4 * x[1]
-    return _lpcc("ex9.1.3", V, f, cons, 6, -29.2, 5.0, free=("mu",))
+    return _lpcc("ex9.1.3", V, f, cons, 6, -29.2, 10.0, free=("mu",))
 
 
 @register_problem("mpcc-ex9.1.4", "mpcc")
@@ -617,7 +617,7 @@ def ex9_1_6() -> ProblemDef:
     cons = [_eq(-x - 2 * y + s[0], -10), _eq(x - 2 * y + s[1], 6), _eq(2 * x - y + s[2], 21),
             _eq(x + 2 * y + s[3], 38), _eq(-x + 2 * y + s[4], 18), _eq(-y + s[5]),
             _eq(3 - 2 * l[0] - 2 * l[1] - l[2] + 2 * l[3] + 2 * l[4] - l[5])]
-    return _lpcc("ex9.1.6", V, -x - 3 * y, cons, 6, -49.0, 25.0)
+    return _lpcc("ex9.1.6", V, -x - 3 * y, cons, 6, -49.0, 40.0)
 
 
 @register_problem("mpcc-ex9.1.7", "mpcc")
@@ -632,7 +632,7 @@ def ex9_1_7() -> ProblemDef:
             _eq(-l[0] - l[1] + 2 * l[2] - l[3], -1), _eq(l[0] + 2 * l[1] - l[2] - l[4], -1),
             _eq(l[0] - 0.5 * l[1] - 0.5 * l[2] - l[5], -2)]
     f = -8 * x[0] - 4 * x[1] + 4 * y[0] - 40 * y[1] + 4 * y[2]
-    return _lpcc("ex9.1.7", V, f, cons, 6, -26.0, 5.0)
+    return _lpcc("ex9.1.7", V, f, cons, 6, -26.0, 10.0)
 
 
 @register_problem("mpcc-ex9.1.8", "mpcc")
@@ -663,7 +663,22 @@ def ex9_1_9() -> ProblemDef:
 
 
 #: solutions of the LPCCs, from enumerating the complementarity branches (an LP each)
-_SOL: dict[str, list[float]] = {}
+_SOL: dict[str, list[float]] = {
+    # y1, y2, x | s | l
+    "ex9.1.1": [4, 2, 5, 14, 0, 0, 4, 0, 0, 3 / 11, 2 / 11, 0, 0],
+    # x, y | s | l
+    "ex9.1.2": [4, 4, 3, 0, 0, 4, 0, 0, 1, 0],
+    # y | mu | x | s | l
+    "ex9.1.3": [0, 0.6, 0.4, 0, 0, 0, 0, 1, 3, 0, 0.9, 0, 0.6, 0.4, 0, 0, 0, 6, 0, 0, 0, 1, 3],
+    "ex9.1.4": [19, 14, 24, 0, 0, 14, 0, 0, 1 / 3, 0],
+    # x, y1, y2 | s | l
+    "ex9.1.5": [0, 0, 1, 1, 0, 0, 0, 1, 0, 0, 1, 0, 0],
+    "ex9.1.6": [16, 11, 28, 12, 0, 0, 12, 11, 0, 0, 3, 0, 0, 0],
+    # x | y | s | l
+    "ex9.1.7": [0, 0.9, 0, 0.6, 0.4, 0, 0, 0, 0, 0.6, 0.4, 0, 1, 3, 6, 0, 0],
+    "ex9.1.8": [2, 0, 1.5, 0, 0, 0, 1.5, 0, 0, 4, 0, 0, 5, 0],
+    "ex9.1.9": [8 / 9, 20 / 9, 0, 0, 6, 50 / 9, 20 / 9, 0, 1, 0, 0, 0],
+}
 
 
 def _lpcc_solution(name: str) -> np.ndarray | None:
