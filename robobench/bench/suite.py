@@ -118,6 +118,24 @@ def check_formulation(text: str) -> str:
     return text
 
 
+def expand_globs(where: str, names: list[str]) -> list[str]:
+    """``mpcc-*`` -> every registered problem whose name matches (parameters not allowed)."""
+    import fnmatch
+
+    from robobench.problems import problem_names
+
+    out: list[str] = []
+    for name in names:
+        if any(c in name for c in "*?["):
+            hits = fnmatch.filter(problem_names(), name)
+            if not hits:
+                raise BadInput(f"{where}: no problem matches {name!r}")
+            out += hits
+        else:
+            out.append(name)
+    return out
+
+
 def load_suite(name: str, _seen: tuple[str, ...] = ()) -> Suite:
     path = resolve_suite_path(name)
     if path.stem in _seen:
@@ -151,7 +169,8 @@ def expand_group(where: str, study: str, group: dict[str, Any], timeout: float
     for req in ("problems", "solvers"):
         if req not in group:
             raise BadInput(f"{where}: missing key {req!r}")
-    problems = [parse_problem_id(p)[2] for p in _str_list(where, "problems", group["problems"])]
+    problems = [parse_problem_id(p)[2]
+                for p in expand_globs(where, _str_list(where, "problems", group["problems"]))]
     extra = group.get("options", {})
     _typed(where, "options", extra, dict)
     solvers = [solver_spec(s, extra) for s in _str_list(where, "solvers", group["solvers"])]
