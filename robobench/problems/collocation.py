@@ -247,7 +247,8 @@ class Layout:
 
     def _locate(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         t = np.clip(np.asarray(t, float).reshape(-1), 0.0, self.T)
-        k = np.minimum(np.floor(t / self.h).astype(np.int64), self.N - 1)
+        # the 1e-9 keeps t = k h (computed with rounding) on interval k, where u starts
+        k = np.minimum(np.floor(t / self.h + 1e-9).astype(np.int64), self.N - 1)
         return k, t - k * self.h
 
     def state(self, x: np.ndarray, t: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -572,10 +573,9 @@ def transcribe(ocp: OCP, N: int, poly: str = "standard", *, at_grid: bool = Fals
         blocks["nodes"] = state_idx.reshape(-1)
     if nw:
         blocks["w"] = np.concatenate(w_idx)
-    p_sym = ocp.p if ocp.p is not None else None
     return ProblemDef(
         name=name, family=family, x=x, f=f, g=g, lbg=lbg, ubg=ubg, lbx=lbx, ubx=ubx, x0=x0,
-        p=p_sym, p0=None if ocp.p0 is None else np.asarray(ocp.p0, float),
+        p=ocp.p, p0=None if ocp.p0 is None else np.asarray(ocp.p0, float),
         comp_G=comp_G, comp_H=comp_H, var_blocks=blocks,
         info={"collocation": layout.to_dict()})
 
