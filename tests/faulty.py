@@ -11,7 +11,7 @@ import time
 
 import numpy as np
 
-from robobench.solvers.base import Result, Solver, Status
+from robobench.solvers.base import Result, Solver, Status, Tracer
 
 
 class GoodSolver(Solver):
@@ -36,6 +36,8 @@ class SegfaultSolver(Solver):
     name = "test-segfault"
 
     def _solve(self, nlp, x0, lam_g0, lam_x0, opts):
+        tracer = Tracer(nlp)
+        tracer.add(7, nlp.f(x0), 0.5, 0.25)
         ctypes.string_at(0)  # dereference NULL: SIGSEGV
         raise AssertionError("unreachable")
 
@@ -44,6 +46,9 @@ class HangSolver(Solver):
     name = "test-hang"
 
     def _solve(self, nlp, x0, lam_g0, lam_x0, opts):
+        tracer = Tracer(nlp)
+        for k in range(3):
+            tracer.add(k, nlp.f(x0), 1.0, 1.0)
         while True:
             time.sleep(0.05)
 

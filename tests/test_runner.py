@@ -59,6 +59,8 @@ def test_each_fault_costs_exactly_one_row_and_the_study_goes_on(tmp_path):
         assert df.loc[name, "status"] == status, name
         assert reason in df.loc[name, "message"], (name, df.loc[name, "message"])
         assert not df.loc[name, "solved"]
+    assert "last trace row: iteration=7" in df.loc["test-segfault", "message"]
+    assert "last trace row: iteration=2" in df.loc["test-hang", "message"]
     assert not df.loc["test-nan", "verified"]
     assert not df.loc["test-liar", "verified"]  # claimed converged, fails our KKT check
     assert df.loc["test-liar", "status"] == "converged"

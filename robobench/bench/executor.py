@@ -33,8 +33,31 @@ class Job:
     warm: dict[str, Any] | None = None
 
 
-def _child(conn: Connection, job: Job, memory_mb: int) -> None:
+LAST_ROW_FIELDS = ("iteration", "f", "inf_pr", "inf_du", "n_grad", "time")
+
+
+def _install_trace_hook(shared: Any) -> None:
+    from robobench.solvers import base
+
+    def hook(row: dict[str, float]) -> None:
+        shared[0] = 1.0
+        for i, k in enumerate(LAST_ROW_FIELDS, start=1):
+            shared[i] = float(row.get(k, float("nan")))
+
+    base.TRACE_HOOK = hook
+
+
+def _last_row(shared: Any) -> str:
+    if shared is None or shared[0] != 1.0:
+        return "no trace row"
+    vals = dict(zip(LAST_ROW_FIELDS, shared[1:], strict=True))
+    return ("last trace row: " + ", ".join(f"{k}={v:.6g}" for k, v in vals.items()))
+
+
+def _child(conn: Connection, job: Job, memory_mb: int, shared: Any = None) -> None:
     faulthandler.disable()  # a deliberate crash is reported by the driver, not dumped here
+    if shared is not None:
+        _install_trace_hook(shared)
     if memory_mb > 0:
         limit = memory_mb * 1024 * 1024
         try:
@@ -80,23 +103,25 @@ def run_isolated(jobs: Iterable[Job], n_workers: int = 1, memory_mb: int = DEFAU
     ctx = mp.get_context("fork")
     pending = list(jobs)
     pending.reverse()
-    running: dict[Any, tuple[Job, Any, Connection, float]] = {}
+    running: dict[Any, tuple[Job, Any, Connection, float, Any]] = {}
     try:
         while pending or running:
             while pending and len(running) < max(1, n_workers):
                 job = pending.pop()
                 recv, send = ctx.Pipe(duplex=False)
-                proc = ctx.Process(target=_child, args=(send, job, memory_mb), daemon=True)
+                shared = ctx.RawArray("d", 1 + len(LAST_ROW_FIELDS))
+                proc = ctx.Process(target=_child, args=(send, job, memory_mb, shared),
+                                   daemon=True)
                 proc.start()
                 send.close()
-                running[recv] = (job, proc, recv, time.perf_counter())
+                running[recv] = (job, proc, recv, time.perf_counter(), shared)
                 if on_start:
                     on_start(job)
             now = time.perf_counter()
-            deadline = min(t0 + job.spec.timeout for job, _, _, t0 in running.values())
+            deadline = min(r[3] + r[0].spec.timeout for r in running.values())
             ready = wait(list(running), timeout=max(0.0, deadline - now))
             for conn in ready:
-                job, proc, recv, t0 = running.pop(conn)
+                job, proc, recv, t0, shared = running.pop(conn)
                 try:
                     payload = recv.recv()
                 except (EOFError, OSError):
@@ -104,14 +129,15 @@ def run_isolated(jobs: Iterable[Job], n_workers: int = 1, memory_mb: int = DEFAU
                     code = proc.exitcode
                     why = (f"worker killed by {_signal_name(code)}" if code is not None
                            and code < 0 else f"worker exited with code {code} and no result")
-                    payload = _failure(job.spec, "error", why, time.perf_counter() - t0)
+                    payload = _failure(job.spec, "error", f"{why}; {_last_row(shared)}",
+                                       time.perf_counter() - t0)
                 recv.close()
                 proc.join(5)
                 if proc.is_alive():
                     proc.kill()
                 yield payload
             now = time.perf_counter()
-            for conn, (job, proc, recv, t0) in list(running.items()):
+            for conn, (job, proc, recv, t0, shared) in list(running.items()):
                 if now - t0 >= job.spec.timeout:
                     proc.kill()
                     proc.join(5)
@@ -119,8 +145,8 @@ def run_isolated(jobs: Iterable[Job], n_workers: int = 1, memory_mb: int = DEFAU
                     del running[conn]
                     yield _failure(job.spec, "time_limit",
                                    f"wall-clock limit of {job.spec.timeout:g} s exceeded; "
-                                   "worker killed", now - t0)
+                                   f"worker killed; {_last_row(shared)}", now - t0)
     finally:
-        for _job, proc, recv, _ in running.values():
+        for _job, proc, recv, _, _ in running.values():
             proc.kill()
             recv.close()

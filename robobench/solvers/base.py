@@ -10,7 +10,7 @@ from __future__ import annotations
 import difflib
 import enum
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
@@ -172,6 +172,11 @@ class Solver:
         raise NotImplementedError
 
 
+#: set by the harness inside a worker process: called with every trace row, so that the last
+#: row survives a crash or a hang of the solver (it is kept in shared memory by the driver)
+TRACE_HOOK: Callable[[dict[str, float]], None] | None = None
+
+
 class Tracer:
     """Collects trace rows with elapsed time from a fixed start (an adapter's callback)."""
 
@@ -186,3 +191,5 @@ class Tracer:
                "time": time.perf_counter() - self.t0}
         row.update({k: float(v) for k, v in extra.items()})
         self.rows.append(row)
+        if TRACE_HOOK is not None:
+            TRACE_HOOK(row)
