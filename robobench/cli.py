@@ -238,6 +238,13 @@ def suite(name: str, timeout: float | None, dry_run: bool, out: str, jobs: int,
     stat = ", ".join(f"{k} {v}" for k, v in sorted(by_status.items()))
     click.echo(f"suite {s.name}: {len(rows)} run(s) in {time.perf_counter() - t0:.1f} s, "
                f"solved (verified) {n_ok}/{len(rows)}" + (f"; status: {stat}" if stat else ""))
+    if rows:
+        import numpy as np
+
+        over = np.median([r.get("harness_time") or 0.0 for r in rows]) * 1e3
+        ver = np.median([r.get("verify_time") or 0.0 for r in rows]) * 1e3
+        click.echo(f"harness overhead per run (spawn + verify + store, solve excluded): median "
+                   f"{over:.1f} ms, of which verification {ver:.1f} ms")
 
 
 @main.command()

@@ -135,6 +135,10 @@ def run_isolated(jobs: Iterable[Job], n_workers: int = 1, memory_mb: int = DEFAU
                 proc.join(5)
                 if proc.is_alive():
                     proc.kill()
+                row = payload["row"]
+                solve = row.get("wall_time") or 0.0
+                # spawn + start + verify + row + transfer, the solve excluded (the driver's view)
+                row["harness_time"] = max(0.0, time.perf_counter() - t0 - solve)
                 yield payload
             now = time.perf_counter()
             for conn, (job, proc, recv, t0, shared) in list(running.items()):

@@ -7,6 +7,7 @@ distributed study behaves exactly like an uninterrupted one.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from typing import Any
@@ -89,7 +90,9 @@ def execute_plan(todo: list[RunSpec], store: Store, jobs: int = 1,
             row["env_id"] = env_id
             row["git_commit"] = env["git_commit"]
             row["host"] = env["host"]
+            t_w = time.perf_counter()
             store.write_run(row, payload.get("trace", []))
+            row["harness_time"] = (row.get("harness_time") or 0.0) + time.perf_counter() - t_w
             rows.append(row)
             if on_done:
                 on_done(row)

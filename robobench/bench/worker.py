@@ -119,7 +119,6 @@ def _solve_homotopy(solver, nlp: NLP, x0, lg0, lx0, options) -> tuple[Result, NL
 
 def execute(spec: RunSpec, warm: dict[str, Any] | None = None) -> dict[str, Any]:
     """Run one spec and return {"row": ..., "trace": [...]}; exceptions become error rows."""
-    t_start = time.perf_counter()
     row: dict[str, Any] = base_row(spec)
     try:
         nlp = build_for(spec)
@@ -134,7 +133,6 @@ def execute(spec: RunSpec, warm: dict[str, Any] | None = None) -> dict[str, Any]
     except Exception as exc:
         row.update(status=Status.ERROR.value, message=f"{type(exc).__name__}: {exc}",
                    error_reason=_short_tb(exc), verified=False, solved=False)
-        row["harness_time"] = time.perf_counter() - t_start
         return {"row": row, "trace": []}
     row.update(result_fields(res))
     t_v = time.perf_counter()
@@ -148,7 +146,6 @@ def execute(spec: RunSpec, warm: dict[str, Any] | None = None) -> dict[str, Any]
     row["f_best"] = fb
     row["obj_gap"] = (f - fb) if fb is not None and np.isfinite(f) else None
     row["contact_mode"] = contact_mode(nlp, res.x)
-    row["harness_time"] = time.perf_counter() - t_start - res.wall_time
     return {"row": row, "trace": res.trace}
 
 
