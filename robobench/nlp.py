@@ -135,7 +135,8 @@ class NLPMeta:
     f_best: float | None
 
 
-def _as_vec(a: Any, n: int, name: str) -> np.ndarray:
+def as_vector(a: Any, n: int, name: str) -> np.ndarray:
+    """A float vector of length n (a scalar is broadcast); ValueError naming ``name``."""
     v = np.asarray(a, dtype=float).reshape(-1)
     if v.size == 1 and n != 1:
         v = np.full(n, float(v[0]))
@@ -228,12 +229,12 @@ class NLP:
         if p0.size != p.numel():
             raise ValueError(f"p0 has {p0.size} entries, p has {p.numel()}")
         eps_sym = sym.sym("eps_comp")
-        lbx = _as_vec(d.lbx, n, "lbx").copy()
-        ubx = _as_vec(d.ubx, n, "ubx").copy()
+        lbx = as_vector(d.lbx, n, "lbx").copy()
+        ubx = as_vector(d.ubx, n, "ubx").copy()
         g = d.g if d.g is not None and d.g.numel() > 0 else sym(0, 1)
         m0 = g.numel()
-        lbg = list(_as_vec(d.lbg, m0, "lbg"))
-        ubg = list(_as_vec(d.ubg, m0, "ubg"))
+        lbg = list(as_vector(d.lbg, m0, "lbg"))
+        ubg = list(as_vector(d.ubg, m0, "ubg"))
         rows = [g]
 
         G = d.comp_G if d.comp_G is not None else sym(0, 1)
@@ -281,7 +282,7 @@ class NLP:
         self.lbg = np.asarray(lbg, float)
         self.ubg = np.asarray(ubg, float)
         self.lbx, self.ubx = lbx, ubx
-        self.x0 = _as_vec(d.x0, n, "x0")
+        self.x0 = as_vector(d.x0, n, "x0")
         self.eps_comp = float(eps)
         self._pfull0 = np.concatenate([p0, [self.eps_comp]])
         self.p = self._pfull0.copy()
@@ -389,6 +390,15 @@ class NLP:
         v = self._hess(x, self.p, np.array([sigma]), lam_g)[0].copy()
         return _sym_from_lower(v, self.hess_rows, self.hess_cols, self.n, False)
 
+    def max_violation(self, x: np.ndarray) -> float:
+        """Max violation of the bounds and constraints at x (uncounted: for trace rows)."""
+        v = float(np.max(np.maximum(0.0, np.maximum(self.lbx - x, x - self.ubx)), initial=0.0))
+        if self.m:
+            g = self.g_raw(x)
+            v = max(v, float(np.max(np.maximum(0.0, np.maximum(self.lbg - g, g - self.ubg)),
+                                    initial=0.0)))
+        return v
+
     def comp_values(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The declared complementarity pair values (G(x), H(x)); never counted."""
         G, H = self._comp(x, self.p)
@@ -413,9 +423,9 @@ class NLP:
         lo = np.where(~np.isfinite(self.lbx) & np.isfinite(self.ubx),
                       self.ubx - 2 * DEFAULT_START_RADIUS, lo)
         if d.start_lb is not None:
-            lo = _as_vec(d.start_lb, self.n, "start_lb")
+            lo = as_vector(d.start_lb, self.n, "start_lb")
         if d.start_ub is not None:
-            hi = _as_vec(d.start_ub, self.n, "start_ub")
+            hi = as_vector(d.start_ub, self.n, "start_ub")
         return lo, hi
 
     def random_start(self, seed: int) -> np.ndarray:

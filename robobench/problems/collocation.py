@@ -50,7 +50,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from robobench.nlp import INF, ProblemDef
+from robobench.nlp import INF, ProblemDef, as_vector
 
 POLYS = ("standard", "lagrange", "chebyshev")
 """State parametrisations: standard shifted monomials, Lagrange at equidistant nodes, Lagrange at
@@ -297,15 +297,6 @@ def basis_matrix(poly: str, h: float) -> np.ndarray:
 # --------------------------------------------------------------------------------------------
 # transcription
 # --------------------------------------------------------------------------------------------
-def _vec(a: Any, n: int, name: str) -> np.ndarray:
-    v = np.asarray(a, dtype=float).reshape(-1)
-    if v.size == 1 and n != 1:
-        v = np.full(n, float(v[0]))
-    if v.size != n:
-        raise ValueError(f"{name} has {v.size} entries, expected {n}")
-    return v
-
-
 def _col(e: Any) -> ca.SX:
     e = ca.SX(e)
     return ca.reshape(e, e.numel(), 1)
@@ -326,7 +317,8 @@ class _Rows:
         n = e.numel()
         if n == 0:
             return
-        lo, hi = _vec(lb, n, f"lb of {name or 'row'}"), _vec(ub, n, f"ub of {name or 'row'}")
+        lo = as_vector(lb, n, f"lb of {name or 'row'}")
+        hi = as_vector(ub, n, f"ub of {name or 'row'}")
         keep = np.isfinite(lo) | np.isfinite(hi)
         if not keep.all():
             idx = np.flatnonzero(keep)
@@ -430,18 +422,18 @@ def transcribe(ocp: OCP, N: int, poly: str = "standard", *, at_grid: bool = Fals
                 rows.add(expr[j], lo[j], hi[j], name)
 
     rows = _Rows()
-    q_lb, q_ub = _vec(ocp.q_lb, nq, "q_lb"), _vec(ocp.q_ub, nq, "q_ub")
-    v_lb, v_ub = _vec(ocp.v_lb, nq, "v_lb"), _vec(ocp.v_ub, nq, "v_ub")
-    u_lb, u_ub = _vec(ocp.u_lb, nu, "u_lb"), _vec(ocp.u_ub, nu, "u_ub")
-    w_lb, w_ub = _vec(ocp.w_lb, nw, "w_lb"), _vec(ocp.w_ub, nw, "w_ub")
+    q_lb, q_ub = as_vector(ocp.q_lb, nq, "q_lb"), as_vector(ocp.q_ub, nq, "q_ub")
+    v_lb, v_ub = as_vector(ocp.v_lb, nq, "v_lb"), as_vector(ocp.v_ub, nq, "v_ub")
+    u_lb, u_ub = as_vector(ocp.u_lb, nu, "u_lb"), as_vector(ocp.u_ub, nu, "u_ub")
+    w_lb, w_ub = as_vector(ocp.w_lb, nw, "w_lb"), as_vector(ocp.w_ub, nw, "w_ub")
 
     # ---- initial conditions
     bound_init = fix_initial == "bounds"
     if ocp.q0 is not None:
-        q0 = _vec(ocp.q0, nq, "q0")
+        q0 = as_vector(ocp.q0, nq, "q0")
         value_or_row(rows, 0, 0.0, 0, q0, q0, bound_init, "q0")
     if ocp.v0 is not None:
-        v0 = _vec(ocp.v0, nq, "v0")
+        v0 = as_vector(ocp.v0, nq, "v0")
         value_or_row(rows, 0, 0.0, 1, v0, v0, bound_init, "v0")
 
     point_t = [k * h + tau for k, tau, _, _ in pts]
@@ -497,8 +489,8 @@ def transcribe(ocp: OCP, N: int, poly: str = "standard", *, at_grid: bool = Fals
             for pc in ocp.path_constraints:
                 if pc.where == "points" or pc.where == kind:
                     out = _col(pc.fn(qp, vp, up, wp, tp))
-                    rows.add(out, _vec(pc.lb, out.numel(), pc.name),
-                             _vec(pc.ub, out.numel(), pc.name), pc.name)
+                    rows.add(out, as_vector(pc.lb, out.numel(), pc.name),
+                             as_vector(pc.ub, out.numel(), pc.name), pc.name)
             for cp in ocp.complementarity:
                 rows.pair(cp.G(qp, vp, up, wp, tp), cp.H(qp, vp, up, wp, tp), cp.name)
             if ocp.point_cost is not None:
@@ -515,14 +507,15 @@ def transcribe(ocp: OCP, N: int, poly: str = "standard", *, at_grid: bool = Fals
     # ---- terminal conditions and cost
     qT_, vT_ = ev(N - 1, h, 0), ev(N - 1, h, 1)
     if ocp.qT is not None:
-        qT = _vec(ocp.qT, nq, "qT")
+        qT = as_vector(ocp.qT, nq, "qT")
         rows.add(qT_ - ca.DM(qT), 0.0, 0.0, "qT")
     if ocp.vT is not None:
-        vT = _vec(ocp.vT, nq, "vT")
+        vT = as_vector(ocp.vT, nq, "vT")
         rows.add(vT_ - ca.DM(vT), 0.0, 0.0, "vT")
     for tc in ocp.terminal_constraints:
         out = _col(tc.fn(qT_, vT_))
-        rows.add(out, _vec(tc.lb, out.numel(), tc.name), _vec(tc.ub, out.numel(), tc.name),
+        n_out = out.numel()
+        rows.add(out, as_vector(tc.lb, n_out, tc.name), as_vector(tc.ub, n_out, tc.name),
                  tc.name)
     if ocp.terminal_cost is not None:
         f = f + ocp.terminal_cost(qT_, vT_)
@@ -532,27 +525,28 @@ def transcribe(ocp: OCP, N: int, poly: str = "standard", *, at_grid: bool = Fals
         p = layout.point_index(evc.t)
         k, tau, _, s = pts[p]
         out = _col(evc.fn(ev(k, tau, 0), ev(k, tau, 1), U[k][s], W[p]))
-        rows.add(out, _vec(evc.lb, out.numel(), evc.name), _vec(evc.ub, out.numel(), evc.name),
+        n_out = out.numel()
+        rows.add(out, as_vector(evc.lb, n_out, evc.name), as_vector(evc.ub, n_out, evc.name),
                  evc.name)
     for pb in ocp.w_bounds:
         p = layout.point_index(pb.t)
-        lo, hi = _vec(pb.lb, nw, "PointVarBound.lb"), _vec(pb.ub, nw, "PointVarBound.ub")
+        lo, hi = as_vector(pb.lb, nw, "PointVarBound.lb"), as_vector(pb.ub, nw, "PointVarBound.ub")
         for j in range(nw):
             tighten(int(w_idx[p][j]), -INF if np.isnan(lo[j]) else lo[j],
                     INF if np.isnan(hi[j]) else hi[j])
 
     # ---- initial guess: the posture held at rest, constant control, default point values
     qg = ocp.q_guess if ocp.q_guess is not None else (ocp.q0 if ocp.q0 is not None else 0.0)
-    ug, wg = _vec(ocp.u_guess, nu, "u_guess"), _vec(ocp.w_guess, nw, "w_guess")
+    ug, wg = as_vector(ocp.u_guess, nu, "u_guess"), as_vector(ocp.w_guess, nw, "w_guess")
     Vh = np.vander(np.asarray(_NODES["lagrange"]) * h, 4, increasing=True)
     for k in range(N):
         if callable(qg):  # interpolate the guessed path at 4 nodes (exact for cubics)
-            vals = np.array([_vec(qg(k * h + s * h), nq, "q_guess")
+            vals = np.array([as_vector(qg(k * h + s * h), nq, "q_guess")
                              for s in _NODES["lagrange"]])
             coef = np.linalg.solve(Vh, vals)
         else:
             coef = np.zeros((4, nq))
-            coef[0] = _vec(qg, nq, "q_guess")
+            coef[0] = as_vector(qg, nq, "q_guess")
         x0[state_idx[k]] = np.linalg.solve(B, coef)  # params with B @ params = coef
         x0[u_idx[k]] = ug
     for w in w_idx:

@@ -175,15 +175,6 @@ class _Built:
 _CACHE: OrderedDict[tuple[str, int, str], _Built] = OrderedDict()
 
 
-def _violation(nlp: NLP, x: np.ndarray) -> float:
-    v = float(np.max(np.maximum(0.0, np.maximum(nlp.lbx - x, x - nlp.ubx)), initial=0.0))
-    if nlp.m:
-        g = nlp.g_raw(x)
-        v = max(v, float(np.max(np.maximum(0.0, np.maximum(nlp.lbg - g, g - nlp.ubg)),
-                                initial=0.0)))
-    return v
-
-
 def _stationarity(nlp: NLP, x: np.ndarray, lam_g: np.ndarray, lam_x: np.ndarray) -> float:
     r = nlp.grad_raw(x) + lam_x
     if nlp.m:
@@ -268,7 +259,7 @@ class CasadiSolver(Solver):
             if x.size != nlp.n or not np.all(np.isfinite(x)):
                 continue
             out.append({"iteration": k + self.callback_first_iter, "f": nlp.f_raw(x),
-                        "inf_pr": _violation(nlp, x),
+                        "inf_pr": nlp.max_violation(x),
                         "inf_du": _stationarity(nlp, x, s * lam_g, s * lam_x),
                         "n_grad": math.nan, "time": t})
         return out

@@ -75,16 +75,6 @@ class _Memo:
         return self._jd
 
 
-def _violation(nlp: NLP, x: np.ndarray) -> float:
-    """Max violation of bounds and constraints at x (uncounted: used for trace rows only)."""
-    v = float(np.max(np.maximum(0.0, np.maximum(nlp.lbx - x, x - nlp.ubx)), initial=0.0))
-    if nlp.m:
-        g = nlp.g_raw(x)
-        v = max(v, float(np.max(np.maximum(0.0, np.maximum(nlp.lbg - g, g - nlp.ubg)),
-                                initial=0.0)))
-    return v
-
-
 def _scipy_versions() -> tuple[str, str]:
     return scipy.__version__, f"scipy {scipy.__version__}"
 
@@ -165,8 +155,8 @@ class SLSQPSolver(Solver):
 
         # trace: primal infeasibility of each iterate, computed after the timed solve
         for row, xk in zip(tracer.rows, iterates, strict=True):
-            row["inf_pr"] = _violation(nlp, xk)
-        trace = [{"iteration": 0, "f": nlp.f_raw(x0), "inf_pr": _violation(nlp, x0),
+            row["inf_pr"] = nlp.max_violation(xk)
+        trace = [{"iteration": 0, "f": nlp.f_raw(x0), "inf_pr": nlp.max_violation(x0),
                   "inf_du": math.nan, "n_grad": 0, "time": 0.0}] + tracer.rows
 
         mode = int(res.status)
