@@ -1,0 +1,402 @@
+"""TRON: Lin & Moré's projected trust-region Newton method for bound-constrained problems.
+
+C.-J. Lin and J. J. Moré, "Newton's method for large bound-constrained optimization problems",
+SIAM J. Optim. 9(4):1100-1127, 1999 (the TRON Fortran code). One iteration at x, with the
+model ``q(s) = g's + 1/2 s'Bs`` built on the exact generalized Hessian of phi (model.py):
+
+1. *Generalized Cauchy point* (``dcauchy``): ``s(a) = P(x - a g) - x`` with ``a`` found by
+   backtracking (x0.1) or extrapolation (x10, up to the last breakpoint) from the previous
+   iteration's ``a``, until ``q(s) <= mu0 g's`` and ``||s|| <= Delta``.
+2. *Subspace minimisation* (``dspcg``): on the variables free at the Cauchy point, a
+   (preconditioned) Steihaug conjugate gradient solves the trust-region subproblem, then a
+   projected search (``dprsrch``) along its direction bends onto the box; when that search
+   activates a new bound, the CG is restarted on the smaller face. On dense models
+   (``direct=True``) the Newton step of the face is tried first from one LAPACK Cholesky
+   factorization: when ``B_FF`` is positive definite and the step is inside the trust region
+   it is exactly the point CG would converge to, at a fraction of the Python-level cost.
+3. *Ratio test and radius update* as in TRON: ``rho = ared / pred`` where ``ared`` is the
+   decrease of phi, i.e. of ``L_A`` *after the magic step* (which only adds decrease, Orban's
+   NLP.py), and ``pred = -q(s)`` the model's; accept for ``rho > eta0``.
+
+Preconditioners (``precond``): ``none``; ``diag`` (|diag B|, floored); ``ichol``: a Cholesky
+factorization of ``B_FF + tau I`` with Lin & Moré's shift strategy for dense problems, and
+scipy's incomplete LU (spilu) of the same shifted matrix for sparse ones. With a
+preconditioner M the CG trust region is ``||w||_M <= Delta``, tracked by the recurrences of
+Conn, Gould & Toint, *Trust-Region Methods* (2000), section 7.5.
+
+Implementation note: the CG runs in the full space with a 0/1 mask for the free variables,
+which avoids slicing a sparse matrix at every face; products are ``mask * (B @ (mask * d))``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+from scipy.linalg.lapack import dpotrf, dpotrs
+
+from robobench.solvers.al.inner import InnerSolver, InnerStats, IterCallback
+from robobench.solvers.al.model import ALModel
+
+_CONVERGED, _BOUNDARY, _NEGCURV, _MAXIT = 1, 2, 3, 4
+
+
+def _norm(v: np.ndarray) -> float:
+    return math.sqrt(float(v @ v))
+
+
+class _Precond:
+    """z = M^-1 r restricted to the free variables (zeros elsewhere)."""
+
+    def __init__(self, kind: str, B: np.ndarray | sp.csr_matrix, free: np.ndarray):
+        self.kind = kind
+        self.free = free
+        if kind == "none":
+            return
+        if kind == "diag":
+            d = np.abs(B.diagonal())
+            scale = float(np.max(d[free], initial=0.0))
+            self.inv = np.where(free, 1.0 / np.maximum(d, max(1e-12 * scale, 1e-300)), 0.0)
+            return
+        idx = np.flatnonzero(free)
+        self.idx = idx
+        if isinstance(B, np.ndarray):
+            Bf = B[np.ix_(idx, idx)]
+        else:
+            Bf = B[idx][:, idx].tocsc()
+        dmin = float(np.min(Bf.diagonal())) if idx.size else 1.0
+        fro = max(float(np.sqrt((Bf.multiply(Bf)).sum()) if sp.issparse(Bf)
+                        else np.linalg.norm(Bf)), 1e-12)
+        # Lin & Moré (1999, section 4): start with no shift when the diagonal is positive,
+        # else -min diag + 1e-3 ||B||_F, and double the shift until the factorization exists.
+        tau = 0.0 if dmin > 0 else -dmin + 1e-3 * fro
+        self.fact = None
+        for _ in range(60):
+            try:
+                if isinstance(Bf, np.ndarray):
+                    L, info = dpotrf(Bf + tau * np.eye(idx.size), lower=1, clean=0)
+                    if info != 0:
+                        raise np.linalg.LinAlgError("not positive definite")
+                    self.fact = L
+                    self.dense = True
+                else:
+                    ilu = spla.spilu(Bf + tau * sp.identity(idx.size, format="csc"),
+                                     drop_tol=1e-4, fill_factor=10)
+                    if not np.all(np.isfinite(ilu.U.diagonal())) or \
+                            np.any(ilu.U.diagonal() <= 0):
+                        raise np.linalg.LinAlgError("ilu not positive")
+                    self.fact = ilu
+                    self.dense = False
+                break
+            except (np.linalg.LinAlgError, RuntimeError):
+                tau = max(2 * tau, 1e-3 * fro)
+        if self.fact is None:
+            self.kind = "none"
+
+    def __call__(self, r: np.ndarray) -> np.ndarray:
+        if self.kind == "none":
+            return r
+        if self.kind == "diag":
+            return r * self.inv
+        z = np.zeros_like(r)
+        if self.dense:
+            z[self.idx] = dpotrs(self.fact, r[self.idx], lower=1)[0]
+        else:
+            z[self.idx] = self.fact.solve(r[self.idx])
+        return z
+
+
+def steihaug(B: np.ndarray | sp.csr_matrix, fm: np.ndarray, gf: np.ndarray, delta: float,
+             tol: float, maxit: int, pre: _Precond) -> tuple[np.ndarray, int, int]:
+    """Steihaug-Toint truncated (preconditioned) CG for min gf'w + 1/2 w'Bw, ||w||_M <= delta,
+    on the free variables (mask fm, gf already masked). Returns (w, info, iterations)."""
+    w = np.zeros(gf.size)
+    r = -gf
+    rr = float(r @ r)
+    tol2 = tol * tol
+    if rr <= tol2:
+        return w, _CONVERGED, 0
+    plain = pre.kind == "none"
+    z = r if plain else pre(r) * fm
+    d = z.copy()
+    rz = rr if plain else float(r @ z)
+    wMw = wMd = 0.0
+    dMd = rz
+    delta2 = delta * delta
+    for k in range(maxit):
+        Bd = (B @ d) * fm
+        dBd = float(d @ Bd)
+        if dBd <= 0.0 or rz <= 0.0:
+            return w + _to_boundary(wMw, wMd, dMd, delta2) * d, _NEGCURV, k + 1
+        alpha = rz / dBd
+        wMw_new = wMw + alpha * (2.0 * wMd + alpha * dMd)
+        if wMw_new >= delta2:
+            return w + _to_boundary(wMw, wMd, dMd, delta2) * d, _BOUNDARY, k + 1
+        w += alpha * d
+        r -= alpha * Bd
+        rr = float(r @ r)
+        if rr <= tol2:
+            return w, _CONVERGED, k + 1
+        if plain:
+            z, rz_new = r, rr
+        else:
+            z = pre(r) * fm
+            rz_new = float(r @ z)
+        beta = rz_new / rz
+        wMd = beta * (wMd + alpha * dMd)
+        dMd = rz_new + beta * beta * dMd
+        wMw = wMw_new
+        d = z + beta * d
+        rz = rz_new
+    return w, _MAXIT, maxit
+
+
+def _to_boundary(wMw: float, wMd: float, dMd: float, delta2: float) -> float:
+    """Positive root tau of ||w + tau d||_M = delta."""
+    if dMd <= 0.0:
+        return 0.0
+    disc = wMd * wMd + dMd * max(delta2 - wMw, 0.0)
+    return (-wMd + math.sqrt(disc)) / dMd
+
+
+def _amax(v: np.ndarray) -> float:
+    return float(np.abs(v).max()) if v.size else 0.0
+
+
+class TronInner(InnerSolver):
+    """Projected trust-region Newton-CG (module docstring). Constants are TRON's."""
+
+    name = "tron"
+    #: sufficient decrease (Cauchy point, projected search), Lin & Moré (1999) mu0
+    MU0 = 0.01
+    #: Cauchy search backtracking / extrapolation factors (dcauchy's interpf, extrapf)
+    INTERPF, EXTRAPF = 0.1, 10.0
+    #: projected search backtracking (dprsrch's interpf)
+    PRS_INTERPF = 0.5
+    #: ratio thresholds and radius factors (dtron's eta0..2, sigma1..3)
+    ETA0, ETA1, ETA2 = 1e-4, 0.25, 0.75
+    SIGMA1, SIGMA2, SIGMA3 = 0.25, 0.5, 4.0
+    #: cap on Cauchy and projected-search trial steps (a loop always has a limit)
+    MAX_SEARCH = 60
+    #: consecutive round-off-level iterations before the inner solve is declared stalled
+    MAX_NOISE = 5
+
+    def __init__(self, model: ALModel, precond: str = "none", direct: bool = True):
+        super().__init__(model)
+        self.precond = precond
+        self.direct = bool(direct) and model.dense
+        self.direct_steps = 0
+        self.delta: float | None = None
+        self.alpha_c = 1.0
+        self._first = True
+        self._l, self._u = model.lbx, model.ubx
+        self._inf = np.full(model.n, np.inf)
+
+    # ---------------------------------------------------------------- Cauchy point
+    def _cauchy(self, x: np.ndarray, g: np.ndarray, B: np.ndarray | sp.csr_matrix,
+                delta: float) -> np.ndarray:
+        """Generalized Cauchy point x + s(a), s(a) = P(x - a g) - x (TRON's dcauchy)."""
+        l, u = self._l, self._u
+        mu0 = self.MU0
+        delta2 = delta * delta
+
+        def trial(a: float) -> tuple[np.ndarray, bool]:
+            xc = np.minimum(np.maximum(x - a * g, l), u)
+            s = xc - x
+            gs = float(g @ s)
+            return xc, (float(s @ s) <= delta2 and gs + 0.5 * float(s @ (B @ s)) <= mu0 * gs)
+
+        a = self.alpha_c
+        xc, ok = trial(a)
+        if not ok:
+            for _ in range(self.MAX_SEARCH):
+                a *= self.INTERPF
+                xc, ok = trial(a)
+                if ok:
+                    break
+        else:
+            # breakpoints: the step beyond which x_i - a g_i stays on its bound; extrapolating
+            # past the last one cannot change the projected path
+            brpt = np.divide(x - u, g, out=np.zeros_like(x), where=g < 0)
+            np.divide(x - l, g, out=brpt, where=g > 0)
+            brptmax = float(brpt.max()) if brpt.size else 0.0
+            for _ in range(self.MAX_SEARCH):
+                if a > brptmax:
+                    break
+                xt, okt = trial(a * self.EXTRAPF)
+                if not okt:
+                    break
+                a *= self.EXTRAPF
+                xc = xt
+        self.alpha_c = a
+        return xc
+
+    # ---------------------------------------------------------------- projected search
+    def _prsrch(self, xc: np.ndarray, w: np.ndarray, gq: np.ndarray,
+                B: np.ndarray | sp.csr_matrix) -> np.ndarray:
+        """Projected search P(xc + a w), a = 1, 1/2, ... (TRON's dprsrch): sufficient decrease
+        of the model, never below the first breakpoint."""
+        l, u = self._l, self._u
+        brptmin = -1.0  # computed on the first backtrack only
+        a = 1.0
+        mu0 = self.MU0
+        xt = xc
+        for _ in range(self.MAX_SEARCH):
+            xt = np.minimum(np.maximum(xc + a * w, l), u)
+            d = xt - xc
+            gd = float(gq @ d)
+            if gd + 0.5 * float(d @ (B @ d)) <= mu0 * gd:
+                break
+            if brptmin < 0:
+                bp = np.divide(u - xc, w, out=self._inf.copy(), where=w > 0)
+                np.divide(l - xc, w, out=bp, where=w < 0)
+                bp = bp[bp > 0]
+                brptmin = float(bp.min()) if bp.size else math.inf
+            a *= self.PRS_INTERPF
+            if a <= brptmin:
+                break
+        if a < 1.0 and 0 <= brptmin and a < brptmin:
+            xt = np.minimum(np.maximum(xc + brptmin * w, l), u)
+        return xt
+
+    # ---------------------------------------------------------------- direct face step
+    def _direct(self, B: np.ndarray | sp.csr_matrix, free: np.ndarray, gqf: np.ndarray,
+                delta: float) -> np.ndarray | None:
+        """The Newton step on the face, -B_FF^-1 g_F, when B_FF is positive definite and the
+        step lies inside the trust region; None otherwise (then Steihaug CG runs).
+
+        This is the point Steihaug CG converges to in that case, obtained with one dense
+        Cholesky factorization instead of up to n_free Python-level CG iterations; it is used
+        for dense models only (``direct=True``), where the factorization costs microseconds.
+        """
+        if not isinstance(B, np.ndarray):
+            return None
+        idx = np.flatnonzero(free)
+        Bf = B[idx][:, idx]
+        L, info = dpotrf(Bf, lower=1, clean=0)  # raw LAPACK: 6 us instead of 25 us
+        if info != 0:
+            return None
+        wf, info = dpotrs(L, -gqf[idx], lower=1)
+        if info != 0 or not float(wf @ wf) <= delta * delta:
+            return None
+        w = np.zeros(B.shape[0])
+        w[idx] = wf
+        return w
+
+    # ---------------------------------------------------------------- subspace CG
+    def _subspace(self, x: np.ndarray, xc: np.ndarray, g: np.ndarray,
+                  B: np.ndarray | sp.csr_matrix, delta: float, rtol: float
+                  ) -> tuple[np.ndarray, int]:
+        """TRON's dspcg: CG on the face of the Cauchy point, restarted on a smaller face each
+        time the projected search adds an active bound; ends on the trust-region boundary,
+        negative curvature, a small free gradient or an unchanged face."""
+        l, u = self._l, self._u
+        cg = 0
+        free = (xc > l) & (xc < u)
+        gq = g + B @ (xc - x)
+        fm = free.astype(float)
+        gqf = gq * fm
+        gfnorm0 = _norm(gqf)
+        for face in range(x.size + 1):
+            nfree = int(free.sum())
+            if nfree == 0:
+                break
+            if face:
+                fm = free.astype(float)
+                gqf = gq * fm
+            gfn = _norm(gqf)
+            if gfn <= rtol * gfnorm0 or gfn == 0.0:
+                break
+            w = self._direct(B, free, gqf, delta) if self.direct else None
+            if w is not None:
+                info = _CONVERGED
+                self.direct_steps += 1
+            else:
+                pre = _Precond(self.precond, B, free)
+                w, info, k = steihaug(B, fm, gqf, delta, rtol * gfn, nfree + 5, pre)
+                cg += k
+            xc = self._prsrch(xc, w, gq, B)
+            gq = g + B @ (xc - x)
+            new_free = (xc > l) & (xc < u)
+            if info == _BOUNDARY or info == _NEGCURV or np.array_equal(new_free, free):
+                break
+            free = new_free
+        return xc, cg
+
+    # ---------------------------------------------------------------- driver
+    def solve(self, x: np.ndarray, omega: float, max_iter: int, deadline: float,
+              on_iter: IterCallback) -> tuple[np.ndarray, InnerStats]:
+        model = self.model
+        phi, g = model.obj_grad(x)
+        pgv = model.pg_vector(x, g)
+        pgn = _amax(pgv)
+        # the radius carries over from the previous outer iteration, but never below the
+        # projected gradient's length (TRON's initial radius): a radius that collapsed in a
+        # stalled solve must not stall every later one
+        self.delta = max(self.delta or 0.0, _norm(pgv), 1e-12)
+        it = cg_total = noise = 0
+        status = "max_inner"
+        eps10 = 10.0 * np.finfo(float).eps
+        while True:
+            if pgn <= omega:
+                status = "converged"
+                break
+            if it >= max_iter:
+                break
+            if time.perf_counter() > deadline:
+                status = "time_limit"
+                break
+            delta = self.delta
+            if delta <= 1e-15 * max(1.0, _amax(x)):
+                status = "stalled"
+                break
+            B = model.hess(x)
+            xc = self._cauchy(x, g, B, delta)
+            xt, k = self._subspace(x, xc, g, B, delta, min(0.1, math.sqrt(pgn)))
+            cg_total += k
+            it += 1
+            s = xt - x
+            snorm = _norm(s)
+            if snorm == 0.0:
+                self.delta = self.SIGMA1 * delta
+                on_iter(x, pgn)
+                continue
+            gs = float(g @ s)
+            prered = -(gs + 0.5 * float(s @ (B @ s)))
+            phit = model.obj(xt)
+            actred = phi - phit
+            tiny = eps10 * max(1.0, abs(phi))
+            if prered <= tiny and abs(actred) <= tiny:
+                # both reductions at round-off level: the ratio means nothing; take the step
+                # (phi did not grow beyond noise) but give up after a few such iterations
+                accept = True
+                noise += 1
+            else:
+                noise = 0
+                if self._first:  # TRON: the first step calibrates the initial radius
+                    delta = min(delta, snorm)
+                    self._first = False
+                dphi = phit - phi - gs
+                alpha = self.SIGMA3 if dphi <= 0 else max(self.SIGMA1, -0.5 * gs / dphi)
+                if not actred >= self.ETA0 * prered:  # also catches NaN
+                    delta = min(max(alpha, self.SIGMA1) * snorm, self.SIGMA2 * delta)
+                elif actred < self.ETA1 * prered:
+                    delta = max(self.SIGMA1 * delta, min(alpha * snorm, self.SIGMA2 * delta))
+                elif actred < self.ETA2 * prered:
+                    delta = max(self.SIGMA1 * delta, min(alpha * snorm, self.SIGMA3 * delta))
+                else:
+                    delta = max(delta, min(alpha * snorm, self.SIGMA3 * delta))
+                self.delta = delta
+                accept = prered > 0 and actred > self.ETA0 * prered
+            if accept:
+                x = xt
+                phi, g = model.obj_grad(x)
+                pgn = _amax(model.pg_vector(x, g))
+            on_iter(x, pgn)
+            if noise >= self.MAX_NOISE and pgn > omega:
+                status = "stalled"
+                break
+        return x, InnerStats(status, it, cg_total, pgn)

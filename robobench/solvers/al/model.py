@@ -1,0 +1,277 @@
+"""The augmented Lagrangian of an NLP, with slacks eliminated by the magic step.
+
+Every row of ``g`` gets a slack ``s`` with ``lbg <= s <= ubg`` (equality rows: ``s`` is fixed at
+``lbg == ubg``, so "equalities stay as they are"), and the AL function is::
+
+    L_A(x, s; lam, mu) = f(x) - lam'(c(x) - s) + mu/2 ||c(x) - s||^2        (c = g)
+
+For fixed ``x``, ``L_A`` is a separable convex quadratic in ``s`` whose minimiser over the box is
+the *magic step* ``s*(x) = P_[lbg,ubg](c(x) - lam/mu)`` (Conn, Gould & Toint, LANCELOT, 1992;
+Orban's NLP.py ``AugmentedLagrangian``). The inner solvers therefore work on ``x`` only, on::
+
+    phi(x) = L_A(x, s*(x))  =  f - lam'r + mu/2 ||r||^2,     r = c - s*(x),
+
+which is the magic step applied after every trial point: the actual reduction a trust-region
+solver measures is the one *after* the magic step. ``phi`` is once continuously differentiable
+(``mu/2 dist(c - lam/mu, box)^2`` has a Lipschitz gradient), with::
+
+    grad phi = grad f - J' y,         y = lam - mu r
+    Hess phi = Hess f - sum_i y_i Hess c_i + mu J_A' J_A   (generalized Hessian)
+
+where ``A`` are the rows whose slack sits at a bound (all equality rows). For the other rows
+``y_i = 0`` exactly, so their curvature vanishes: ``Hess phi`` is the Schur complement of the
+(x, s) Hessian of ``L_A`` over the free slacks, i.e. the model a solver on ``z = (x, s)`` would
+have after minimising it over the slacks. The projected gradient in ``s`` is zero at ``s*``, so
+``||P(z - grad L_A) - z||`` equals the projected gradient of ``phi`` in ``x``.
+
+Evaluations go only through the NLP's counted callbacks and are cached on ``x`` in two slots:
+the *anchor* (last point whose gradient was taken: f, c, grad f, J) and the *trial* (last point
+where only f and c were evaluated). A trust-region or line-search solver thus never pays twice
+for the same point, and a change of ``(lam, mu)`` recomputes only the cheap algebra above
+(Percival's ``AugLagModel`` caches ``c(x)`` the same way).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+from robobench.nlp import NLP
+
+#: problems up to this many variables use dense numpy Jacobians and Hessians: for the small
+#: inverse-geometry problems a 15x15 matvec costs a microsecond, a scipy.sparse one ten.
+DENSE_MAX_N = 150
+
+
+class _Point:
+    """NLP evaluations at one x, plus the (lam, mu)-dependent quantities derived from them."""
+
+    __slots__ = ("x", "key", "f", "c", "gf", "J", "ver", "s", "r", "phi", "gver", "y", "grad",
+                 "hver", "H")
+
+    def __init__(self, x: np.ndarray, f: float, c: np.ndarray):
+        self.x, self.f, self.c = x, f, c
+        self.key = x.tobytes()
+        self.gf = self.J = None
+        self.ver = self.gver = self.hver = -1
+        self.s = self.r = self.y = self.grad = self.H = None
+        self.phi = 0.0
+
+
+class _Pattern:
+    """Precomputed CSR structure of a fixed triplet pattern: values -> csr in one permutation,
+    instead of a COO->CSR conversion (sort) at every point."""
+
+    def __init__(self, rows: np.ndarray, cols: np.ndarray, shape: tuple[int, int]):
+        order = np.lexsort((cols, rows))
+        self.perm = order
+        self.indices = cols[order].astype(np.int32)
+        counts = np.bincount(rows, minlength=shape[0])
+        self.indptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int32)
+        self.shape = shape
+
+    def csr(self, values: np.ndarray) -> sp.csr_matrix:
+        return sp.csr_matrix((values[self.perm], self.indices, self.indptr), shape=self.shape)
+
+
+class ALModel:
+    """``phi(x) = L_A(x, s*(x); lam, mu)`` over the box ``lbx <= x <= ubx`` (module docstring).
+
+    ``lam`` is in the AL's own sign (``L_A = f - lam'(c - s) + ...``); the NLP-convention
+    multipliers are ``lam_g = -(lam - mu r)``, see :meth:`nlp_multipliers`.
+    """
+
+    def __init__(self, nlp: NLP, dense: bool | None = None):
+        self.nlp = nlp
+        self.n, self.m = nlp.n, nlp.m
+        self.lbx, self.ubx = nlp.lbx.copy(), nlp.ubx.copy()
+        self.lbg, self.ubg = nlp.lbg.copy(), nlp.ubg.copy()
+        self.dense = (nlp.n <= DENSE_MAX_N) if dense is None else bool(dense)
+        self.lam = np.zeros(self.m)
+        self.mu = 10.0
+        self._ver = 0
+        self._anchor: _Point | None = None
+        self._trial: _Point | None = None
+        self._jr, self._jc = nlp.jac_rows, nlp.jac_cols
+        self._hr, self._hc = nlp.hess_rows, nlp.hess_cols
+        off = self._hr != self._hc
+        if self.dense:
+            # flat positions: one 1-D scatter per evaluation instead of 2-D fancy indexing
+            self._jflat = self._jr * self.n + self._jc
+            self._hflat = np.concatenate([self._hr * self.n + self._hc,
+                                          (self._hc * self.n + self._hr)[off]])
+            self._hoff = np.flatnonzero(off)
+        else:
+            self._jpat = _Pattern(self._jr, self._jc, (self.m, self.n))
+            # full symmetric Hessian from the lower triangle: values v -> concat(v, v[off])
+            self._hoff = np.flatnonzero(off)
+            self._hpat = _Pattern(np.concatenate([self._hr, self._hc[off]]),
+                                  np.concatenate([self._hc, self._hr[off]]), (self.n, self.n))
+
+    # ------------------------------------------------------------------ parameters
+    def set_multipliers(self, lam: np.ndarray, mu: float) -> None:
+        """New (lam, mu): cached NLP evaluations stay valid, derived quantities are redone."""
+        self.lam = np.asarray(lam, float).copy()
+        self.mu = float(mu)
+        self._ver += 1
+
+    # ------------------------------------------------------------------ evaluations
+    def _point(self, x: np.ndarray) -> _Point:
+        key = x.tobytes()  # exact match of the bits: a 15-vector compares in 0.2 us
+        a = self._anchor
+        if a is not None and a.key == key:
+            return a
+        t = self._trial
+        if t is not None and t.key == key:
+            return t
+        nlp = self.nlp
+        p = _Point(x.copy(), nlp.f(x), nlp.g(x) if self.m else np.zeros(0))
+        self._trial = p
+        return p
+
+    def _derived(self, p: _Point) -> _Point:
+        if p.ver != self._ver:
+            if self.m:
+                s = np.minimum(np.maximum(p.c - self.lam / self.mu, self.lbg), self.ubg)
+                r = p.c - s
+                p.phi = p.f - float(self.lam @ r) + 0.5 * self.mu * float(r @ r)
+            else:
+                s = r = p.c
+                p.phi = p.f
+            p.s, p.r, p.ver = s, r, self._ver
+        return p
+
+    def _with_gradient(self, x: np.ndarray) -> _Point:
+        p = self._point(x)
+        if p.gf is None:
+            nlp = self.nlp
+            p.gf = nlp.grad(x)
+            if self.m:
+                jv = nlp.jac_values(x)
+                if self.dense:
+                    J = np.zeros(self.m * self.n)
+                    J[self._jflat] = jv
+                    J = J.reshape(self.m, self.n)
+                else:
+                    J = self._jpat.csr(jv)
+                p.J = J
+            if p is self._trial:
+                self._trial = None
+            self._anchor = p
+        self._derived(p)
+        if p.gver != self._ver:
+            if self.m:
+                p.y = self.lam - self.mu * p.r
+                p.grad = p.gf - p.J.T @ p.y
+            else:
+                p.y = np.zeros(0)
+                p.grad = p.gf
+            p.gver = self._ver
+        return p
+
+    def derivatives(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray | sp.csr_matrix,
+                                                  np.ndarray]:
+        """(grad f, J, c) at x from the cache (counted once)."""
+        p = self._with_gradient(x)
+        J = p.J if self.m else np.zeros((0, self.n))
+        return p.gf, J, p.c
+
+    def obj(self, x: np.ndarray) -> float:
+        """phi(x): costs one nlp.f and one nlp.g unless x is cached."""
+        return self._derived(self._point(x)).phi
+
+    def grad(self, x: np.ndarray) -> np.ndarray:
+        """grad phi(x) = grad f - J'(lam - mu r): one nlp.grad and one nlp.jac unless cached."""
+        return self._with_gradient(x).grad
+
+    def obj_grad(self, x: np.ndarray) -> tuple[float, np.ndarray]:
+        p = self._with_gradient(x)
+        return p.phi, p.grad
+
+    def hess(self, x: np.ndarray) -> np.ndarray | sp.csr_matrix:
+        """Generalized Hessian of phi at x (dense array or CSR), once per (x, lam, mu).
+
+        ``nlp.hess_values(x, lam_g=-y)`` gives ``Hess f - sum y_i Hess c_i`` (nlp.py's
+        Lagrangian is ``f + lam_g'g``; here the AL's multiplier estimate is ``y``), then
+        ``mu J_A' J_A`` is added for the rows whose slack is at a bound.
+        """
+        p = self._with_gradient(x)
+        if p.hver == self._ver:
+            return p.H
+        nlp = self.nlp
+        lam_g = -p.y if self.m else np.zeros(0)
+        hv = nlp.hess_values(x, lam_g, 1.0)
+        if self.dense:
+            H = np.zeros(self.n * self.n)
+            H[self._hflat] = np.concatenate([hv, hv[self._hoff]])
+            H = H.reshape(self.n, self.n)
+            if self.m:
+                act = self.active_rows(p)
+                J = p.J
+                if act.all():
+                    H += self.mu * (J.T @ J)
+                elif act.any():
+                    JA = J[act]
+                    H += self.mu * (JA.T @ JA)
+        else:
+            H = self._hpat.csr(np.concatenate([hv, hv[self._hoff]]))
+            if self.m:
+                act = self.active_rows(p).astype(float)
+                JA = sp.diags(act) @ p.J
+                H = (H + self.mu * (JA.T @ JA)).tocsr()
+        p.H, p.hver = H, self._ver
+        return H
+
+    # ------------------------------------------------------------------ derived measures
+    def active_rows(self, p: _Point) -> np.ndarray:
+        """Rows whose slack is at a bound (the magic step clipped): they carry curvature."""
+        return (p.s <= self.lbg) | (p.s >= self.ubg)
+
+    def project(self, v: np.ndarray) -> np.ndarray:
+        return np.minimum(np.maximum(v, self.lbx), self.ubx)
+
+    def pg_vector(self, x: np.ndarray, g: np.ndarray) -> np.ndarray:
+        """x - P(x - g): the projected gradient (zero exactly at a box-stationary point)."""
+        return x - np.minimum(np.maximum(x - g, self.lbx), self.ubx)
+
+    def pg_norm(self, x: np.ndarray) -> float:
+        """||P(x - grad phi) - x||_inf, the inner and outer stopping measure."""
+        v = self.pg_vector(x, self.grad(x))
+        return float(np.abs(v).max()) if v.size else 0.0
+
+    def f_value(self, x: np.ndarray) -> float:
+        return self._point(x).f
+
+    def residual(self, x: np.ndarray) -> np.ndarray:
+        """r = c(x) - s*(x) (after the magic step)."""
+        return self._derived(self._point(x)).r
+
+    def residual_norm(self, x: np.ndarray) -> float:
+        r = self.residual(x)
+        return float(np.abs(r).max()) if r.size else 0.0
+
+    def constraint_values(self, x: np.ndarray) -> np.ndarray:
+        return self._point(x).c
+
+    def nlp_multipliers(self, x: np.ndarray, clip: float = 1e20
+                        ) -> tuple[np.ndarray, np.ndarray]:
+        """Multipliers in robobench's convention (L = f + lam_g'g + lam_x'x) at x.
+
+        ``lam_g = -(lam - mu r)``: the first-order update, whose signs are right by
+        construction (a slack clipped at its upper bound gives ``lam_g >= 0``, at its lower
+        bound ``<= 0``, an interior slack exactly 0). ``lam_x = (x - P(x - grad)) - grad``: the
+        part of the gradient the projection absorbed, nonzero only where a bound is active,
+        with the sign of that bound; stationarity is then exactly the projected gradient.
+        """
+        p = self._with_gradient(x)
+        lam_g = np.clip(-p.y, -clip, clip) if self.m else np.zeros(0)
+        lam_x = self.pg_vector(x, p.grad) - p.grad
+        return lam_g, lam_x
+
+    def infeasibility_at(self, x: np.ndarray) -> float:
+        """1/2 ||c - P_box(c)||^2: the constraint violation (used by ALGENCAN's mu0 formula)."""
+        c = self._point(x).c
+        if not c.size:
+            return 0.0
+        v = c - np.minimum(np.maximum(c, self.lbg), self.ubg)
+        return 0.5 * float(v @ v)

@@ -1,0 +1,222 @@
+"""robobench's own augmented Lagrangian solver ``al``: the adapter and the outer loop.
+
+Formulation (model.py): every row of g gets a slack ``lbg <= s <= ubg`` (fixed for equality
+rows), ``L_A(x, s; lam, mu) = f - lam'(c - s) + mu/2 ||c - s||^2``, bounds on x and s are kept
+by projection and never penalised, and the slacks are eliminated by the magic step
+``s = P(c - lam/mu)``. Each outer iteration minimises L_A over the box with an inner solver
+(inner.py: ``tron``, ``active-set``, ``lbfgsb``, ``slsqp``) to ``||P(x - grad) - x|| <= omega_k``
+and then updates multipliers, penalty and tolerances by a rule (penalty.py: Nocedal & Wright's
+Algorithm 17.4 = LANCELOT, or ALGENCAN's). It stops when ``||c - s||_inf <= eta*`` and the
+projected gradient ``<= omega*``.
+
+Multipliers are returned in robobench's convention (L = f + lam_g'g + lam_x'x): ``lam_g =
+-(lam - mu (c - s))`` and ``lam_x`` the part of the gradient the box projection absorbs
+(model.py, ``nlp_multipliers``).
+
+Failure detection: ``mu > mu_max`` or ``stall_increases`` penalty increases in a row without
+reducing ``||c - s||`` give ``infeasible``; the outer budget ``max_iter``, the per-solve inner
+cap ``max_inner`` and ``max_time`` (the inner solver gets the remaining time) give ``max_iter``
+and ``time_limit``. A run that ends on such a test but within ``acceptable_tol`` is reported
+``acceptable``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+import numpy as np
+import scipy
+
+import robobench
+from robobench.nlp import NLP
+from robobench.solvers.al.inner import INNER_SOLVERS, make_inner
+from robobench.solvers.al.model import ALModel
+from robobench.solvers.al.penalty import PENALTY_RULES, make_rule
+from robobench.solvers.al.warm import WARM_MODES, initial_multipliers
+from robobench.solvers.base import OptionSpec, Result, Solver, Status, Tracer
+
+#: consecutive outer iterations at the final tolerances without convergence before giving up
+FINAL_STALL = 20
+#: consecutive stalled inner solves at the final tolerances before giving up (an inner solver
+#: that cannot reduce the projected gradient further, e.g. L-BFGS-B's line search at round-off)
+FINAL_INNER_STALL = 3
+
+
+class ALSolver(Solver):
+    """The study's augmented Lagrangian (module docstring; docs/al.md)."""
+
+    name = "al"
+    description = ("robobench's augmented Lagrangian: slacks + magic step, bound-constrained "
+                   "inner solver (TRON by default), LANCELOT / Nocedal-Wright outer loop")
+    accepts_duals = True
+    options = {
+        "inner": OptionSpec(str, "tron", "inner bound-constrained solver", INNER_SOLVERS),
+        "penalty": OptionSpec(str, "nw", "penalty/multiplier rule: nw = Nocedal-Wright Alg. "
+                              "17.4 (LANCELOT), algencan = Birgin-Martinez", PENALTY_RULES),
+        "warm": OptionSpec(str, "auto", "initial multipliers: primal (0), primal-dual "
+                           "(lam_g0), lsq (least-squares fit); auto = primal-dual if lam_g0 "
+                           "is given, else primal", WARM_MODES),
+        "mu0": OptionSpec(float, 0.0, "initial penalty; 0 = the rule's own: 10 for nw, "
+                          "Birgin-Martinez's formula for algencan"),
+        "mu_max": OptionSpec(float, 1e10, "penalty beyond which the problem is declared "
+                             "infeasible"),
+        "feas_tol": OptionSpec(float, 0.0, "final feasibility tolerance eta* on "
+                               "||c - s||_inf; 0 = tol"),
+        "max_inner": OptionSpec(int, 1000, "iteration cap of each inner solve"),
+        "precond": OptionSpec(str, "none", "CG preconditioner of tron", ("none", "diag",
+                                                                          "ichol")),
+        "direct": OptionSpec(bool, True, "tron on dense models (n <= 150): take the Cholesky "
+                             "Newton step on the face when it is inside the trust region, "
+                             "instead of iterating CG to it"),
+        "acceptable_tol": OptionSpec(float, 1e-6, "a run stopped by a budget or stall test "
+                                     "within this feasibility and projected gradient is "
+                                     "'acceptable'"),
+        "stall_increases": OptionSpec(int, 10, "penalty increases without progress that "
+                                      "declare infeasibility"),
+        "lam_max": OptionSpec(float, 1e20, "multiplier safeguard: |lam| is clipped to it"),
+    }
+
+    @classmethod
+    def versions(cls) -> tuple[str, str]:
+        return (f"robobench-al {robobench.__version__}",
+                f"scipy {scipy.__version__} / numpy {np.__version__}")
+
+    def _solve(self, nlp: NLP, x0: np.ndarray, lam_g0: np.ndarray | None,
+               lam_x0: np.ndarray | None, opts: dict[str, Any]) -> Result:
+        t0 = time.perf_counter()
+        deadline = t0 + float(opts["max_time"])
+        tracer = Tracer(nlp)
+        model = ALModel(nlp)
+        omega_star = float(opts["tol"])
+        eta_star = float(opts["feas_tol"]) or omega_star
+        verbose = bool(opts["verbose"])
+        x = model.project(np.asarray(x0, float))
+        with np.errstate(over="ignore", invalid="ignore"):
+            try:
+                return self._outer(nlp, model, x, lam_g0, opts, tracer, deadline,
+                                   omega_star, eta_star, verbose)
+            except (FloatingPointError, np.linalg.LinAlgError, ValueError,
+                    ZeroDivisionError) as exc:
+                return Result(Status.ERROR, f"{type(exc).__name__}: {exc}", x,
+                              trace=tracer.rows)
+
+    def _outer(self, nlp: NLP, model: ALModel, x: np.ndarray, lam_g0: np.ndarray | None,
+               opts: dict[str, Any], tracer: Tracer, deadline: float, omega_star: float,
+               eta_star: float, verbose: bool) -> Result:
+        lam, warm_used = initial_multipliers(model, x, lam_g0, opts["warm"])
+        rule = make_rule(opts["penalty"], omega_star, eta_star, float(opts["lam_max"]))
+        mu, omega, eta = rule.start(float(opts["mu0"]), model.f_value(x),
+                                    model.infeasibility_at(x))
+        if model.m == 0:  # nothing is penalised: one inner solve to the final tolerance
+            omega = rule.omega = omega_star
+        inner = make_inner(opts["inner"], model, precond=opts["precond"],
+                           direct=opts["direct"])
+        max_inner = int(opts["max_inner"])
+        mu_max = float(opts["mu_max"])
+        stall_limit = int(opts["stall_increases"])
+        acc = float(opts["acceptable_tol"])
+        lam = np.clip(lam, -rule.lam_max, rule.lam_max)
+        model.set_multipliers(lam, mu)
+
+        counts = {"inner": 0, "outer": 0}
+
+        def on_iter(xi: np.ndarray, pg: float) -> None:
+            counts["inner"] += 1
+            tracer.add(counts["inner"], model.f_value(xi), model.residual_norm(xi), pg,
+                       mu=model.mu, outer=counts["outer"])
+
+        tracer.add(0, model.f_value(x), model.residual_norm(x), model.pg_norm(x), mu=mu,
+                   outer=0)
+        cg_total = 0
+        increases = 0
+        stall = 0
+        final_stall = inner_stall = 0
+        best_r = math.inf
+        # the best iterate by max(||c-s||/eta*, pg/omega*): returned when the run does not
+        # converge, since multiplier updates after a stalled inner solve can only drift
+        best_merit = math.inf
+        best: tuple[np.ndarray, np.ndarray, np.ndarray, float, float, float] | None = None
+        status: Status | None = None
+        why = ""
+        rn = pg = math.inf
+        inner_status = ""
+        for k in range(1, int(opts["max_iter"]) + 1):
+            counts["outer"] = k
+            model.set_multipliers(lam, mu)
+            x, st = inner.solve(x, omega, max_inner, deadline, on_iter)
+            cg_total += st.cg_iterations
+            inner_status = st.status
+            r = model.residual(x)
+            rn = float(np.abs(r).max()) if r.size else 0.0
+            pg = st.pg
+            lam_fo = lam - mu * r  # first-order update; -lam_g in robobench's sign
+            if verbose:
+                print(f"al {k:4d}  f={model.f_value(x):+.8e}  |c-s|={rn:.2e}  pg={pg:.2e}  "
+                      f"mu={mu:.1e}  omega={omega:.1e}  eta={eta:.1e}  inner={st.iterations} "
+                      f"({st.status})")
+            if not (math.isfinite(rn) and math.isfinite(pg)):
+                status, why = Status.ERROR, "non-finite residual or gradient"
+                break
+            if rn <= eta_star and pg <= omega_star:
+                status = Status.CONVERGED
+                why = f"||c-s|| {rn:.1e} <= {eta_star:g}, projected gradient {pg:.1e} <= " \
+                      f"{omega_star:g}"
+                break
+            merit = max(rn / eta_star, pg / omega_star)
+            if merit < best_merit:
+                best_merit = merit
+                best = (x.copy(), *model.nlp_multipliers(x, clip=rule.lam_max), rn, pg,
+                        model.f_value(x))
+            if st.status == "time_limit" or time.perf_counter() > deadline:
+                status, why = Status.TIME_LIMIT, f"max_time {opts['max_time']:g} s reached"
+                break
+            progress = rn < 0.99 * best_r
+            best_r = min(best_r, rn)
+            upd = rule.update(rn, lam, lam_fo)
+            lam, mu, omega, eta = upd.lam, upd.mu, upd.omega, upd.eta
+            if upd.increased:
+                increases += 1
+                stall = 0 if progress else stall + 1
+                if mu > mu_max:
+                    status, why = Status.INFEASIBLE, f"penalty {mu:.1e} > mu_max {mu_max:g} " \
+                                                     f"with ||c-s|| = {rn:.1e}"
+                    break
+                if stall >= stall_limit:
+                    status, why = Status.INFEASIBLE, f"{stall} penalty increases without " \
+                                                     f"progress (||c-s|| = {rn:.1e})"
+                    break
+            elif progress:
+                stall = 0
+            at_final = rule.at_final_tolerances()
+            final_stall = final_stall + 1 if at_final else 0
+            inner_stall = inner_stall + 1 if at_final and st.status == "stalled" else 0
+            if final_stall >= FINAL_STALL or inner_stall >= FINAL_INNER_STALL:
+                detail = st.message or "no progress"
+                status, why = Status.MAX_ITER, f"stalled at the final tolerances " \
+                                               f"(inner: {st.status}, {detail})"
+                break
+        else:
+            status, why = Status.MAX_ITER, f"max_iter {opts['max_iter']} outer iterations"
+        if status == Status.CONVERGED or best is None:
+            # the model still holds the last inner solve's (lam, mu): lam_g = -(lam - mu r)
+            lam_g, lam_x = model.nlp_multipliers(x, clip=rule.lam_max)
+            fx = model.f_value(x)
+        else:
+            x, lam_g, lam_x, rn, pg, fx = best
+        if status in (Status.MAX_ITER, Status.INFEASIBLE) and rn <= acc and pg <= acc:
+            why = f"{why}; within acceptable_tol: ||c-s|| {rn:.1e}, projected gradient {pg:.1e}"
+            status = Status.ACCEPTABLE
+        message = f"{status.value}: {why}; {counts['outer']} outer / {counts['inner']} inner"
+        return Result(
+            status=status, message=message, x=x.copy(), lam_g=lam_g, lam_x=lam_x,
+            f=fx, iterations=counts["outer"], inner_iterations=counts["inner"],
+            cg_iterations=cg_total, trace=tracer.rows,
+            solver_specific={"inner": opts["inner"], "penalty": opts["penalty"],
+                             "warm": warm_used, "mu_final": float(mu),
+                             "penalty_increases": int(increases),
+                             "inner_status_last": inner_status,
+                             "direct_steps": int(getattr(inner, "direct_steps", 0)),
+                             "feas_final": float(rn), "pg_final": float(pg)},
+        )

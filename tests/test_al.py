@@ -1,0 +1,362 @@
+"""Tests of robobench's augmented Lagrangian solver ``al`` (robobench/solvers/al).
+
+Every solution is checked by the solver-independent KKT verifier (robobench.kkt.verify) with the
+multipliers the solver returns, for each inner solver.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+import scipy.sparse as sp
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from robobench.kkt import verify
+from robobench.nlp import INF, NLP, ProblemDef
+from robobench.problems import build_problem
+from robobench.problems.classic import HS071_F, HS071_X, eq_qp_solution
+from robobench.solvers import BadInput, Status, get_solver
+from robobench.solvers.al.inner_active import trs_dense, trs_more_sorensen, trs_sparse
+from robobench.solvers.al.model import ALModel
+
+INNER = ["tron", "active-set", "lbfgsb", "slsqp"]
+OK = (Status.CONVERGED, Status.ACCEPTABLE)
+
+
+def solve(nlp: NLP, x0: np.ndarray, **options: object):
+    res = get_solver("al")().solve(nlp, x0, options=options)
+    ver = verify(nlp, res.x, res.lam_g, res.lam_x)
+    return res, ver
+
+
+def assert_verified(res, ver) -> None:
+    assert res.status in OK, res.message
+    assert ver.verified, f"{ver.reason} ({res.message})"
+    # the solver's own multipliers must pass, not only the verifier's least-squares ones
+    assert ver.stationarity_source == "returned", ver.reason
+
+
+# ------------------------------------------------------------------------------ classic set
+@pytest.mark.parametrize("inner", INNER)
+def test_eq_qp_exact_solution(inner: str) -> None:
+    nlp = build_problem("eq-qp")
+    res, ver = solve(nlp, nlp.x0, inner=inner)
+    assert_verified(res, ver)
+    xs, lam = eq_qp_solution()
+    np.testing.assert_allclose(res.x, xs, atol=1e-6)
+    np.testing.assert_allclose(res.lam_g, lam, atol=1e-6)
+
+
+@pytest.mark.parametrize("inner", INNER)
+def test_hs071(inner: str) -> None:
+    nlp = build_problem("hs071")
+    res, ver = solve(nlp, nlp.x0, inner=inner)
+    assert_verified(res, ver)
+    assert res.f == pytest.approx(HS071_F, abs=1e-6)
+    np.testing.assert_allclose(res.x, HS071_X, atol=1e-5)
+    # Ipopt's published multipliers, in the same sign convention (L = f + lam_g'g)
+    np.testing.assert_allclose(res.lam_g, [-0.55229366, 0.16146857], atol=1e-5)
+    # x1 = 1 at its lower bound: negative, Ipopt's z_L = 1.08787121
+    assert res.lam_x[0] == pytest.approx(-1.08787121, abs=1e-5)
+
+
+@pytest.mark.parametrize("inner", INNER)
+def test_rosenbrock_box(inner: str) -> None:
+    nlp = build_problem("rosenbrock-box")
+    res, ver = solve(nlp, nlp.x0, inner=inner)
+    assert_verified(res, ver)
+    assert res.f == pytest.approx(0.25, abs=1e-6)
+    np.testing.assert_allclose(res.x, [0.5, 0.25], atol=1e-5)
+    assert res.lam_x[0] > 0 and res.lam_g.size == 0  # x1 <= 0.5 active: an upper bound
+
+
+@pytest.mark.parametrize("inner", INNER)
+def test_mpcc_toy_product_eq(inner: str) -> None:
+    nlp = build_problem("mpcc-toy", "product-eq")
+    res, ver = solve(nlp, np.array([0.8, 0.3]), inner=inner)
+    assert_verified(res, ver)
+    assert res.f == pytest.approx(1.0, abs=1e-6)
+    assert min(np.abs(res.x - [1, 0]).max(), np.abs(res.x - [0, 1]).max()) < 1e-5
+    assert nlp.comp_residual(res.x) < 1e-6
+
+
+# ------------------------------------------------------------------------------ random QPs
+def _random_qp(seed: int, n: int, m: int) -> tuple[NLP, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    M = rng.standard_normal((n, n))
+    Q = M @ M.T / n + 0.5 * np.eye(n)
+    c = 2.0 * rng.standard_normal(n)
+    A = rng.standard_normal((m, n))
+    x_feas = rng.standard_normal(n)
+    b = A @ x_feas
+    kind = rng.integers(0, 4, n)  # 0 free, 1 lower, 2 upper, 3 both
+    lbx = np.where((kind == 1) | (kind == 3), x_feas - rng.uniform(0.05, 1.0, n), -INF)
+    ubx = np.where((kind == 2) | (kind == 3), x_feas + rng.uniform(0.05, 1.0, n), INF)
+    x = ca.SX.sym("x", n)
+    f = 0.5 * ca.mtimes([x.T, ca.DM(Q), x]) + ca.dot(ca.DM(c), x)
+    g = ca.mtimes(ca.DM(A), x) if m else ca.SX(0, 1)
+    d = ProblemDef(name=f"qp-{seed}", family="test", x=x, f=f, g=g, lbg=b, ubg=b, lbx=lbx,
+                   ubx=ubx, x0=np.zeros(n))
+    return NLP(d), _reference_qp(Q, c, A, b, lbx, ubx)
+
+
+def _kkt_ok(Q, c, A, b, lbx, ubx, x, lam, lx, tol=1e-9) -> bool:
+    stat = np.abs(Q @ x + c + A.T @ lam + lx).max()
+    feas = max(np.abs(A @ x - b).max(initial=0.0), np.max(lbx - x), np.max(x - ubx))
+    signs = np.all((lx <= tol) | (np.abs(x - ubx) <= tol)) and \
+        np.all((lx >= -tol) | (np.abs(x - lbx) <= tol))
+    return bool(stat <= tol and feas <= tol and signs)
+
+
+def _reference_qp(Q, c, A, b, lbx, ubx) -> np.ndarray:
+    """The exact minimiser: CasADi's active-set QP solver qrqp, checked against the KKT
+    conditions; when that check fails, an enumeration of the bound active sets (n <= 8)."""
+    n, m = Q.shape[0], A.shape[0]
+    qp = ca.conic("ref", "qrqp", {"h": ca.DM(Q).sparsity(),
+                                   "a": ca.DM.ones(m, n).sparsity()},
+                  {"print_iter": False, "print_header": False, "print_info": False,
+                   "error_on_fail": False})
+    sol = qp(h=Q, g=c, a=A, lba=b, uba=b, lbx=lbx, ubx=ubx)
+    x = np.asarray(sol["x"], float).ravel()
+    if _kkt_ok(Q, c, A, b, lbx, ubx, x, np.asarray(sol["lam_a"], float).ravel(),
+               np.asarray(sol["lam_x"], float).ravel()):
+        return x
+    import itertools
+
+    choices = [[0] + ([1] if np.isfinite(lbx[i]) else []) + ([2] if np.isfinite(ubx[i]) else [])
+               for i in range(n)]
+    for combo in itertools.product(*choices):
+        act = [i for i in range(n) if combo[i]]
+        E = np.eye(n)[act]
+        C = np.vstack([A, E])
+        rhs = np.concatenate([b, [lbx[i] if combo[i] == 1 else ubx[i] for i in act]])
+        k = C.shape[0]
+        K = np.block([[Q, C.T], [C, np.zeros((k, k))]])
+        try:
+            z = np.linalg.solve(K, np.concatenate([-c, rhs]))
+        except np.linalg.LinAlgError:
+            continue
+        x, mult = z[:n], z[n:]
+        lx = np.zeros(n)
+        lx[act] = mult[m:]
+        if _kkt_ok(Q, c, A, b, lbx, ubx, x, mult[:m], lx):
+            return x
+    raise AssertionError("no reference solution found")
+
+
+def _check_random_qp(inner: str, seed: int, n: int, m: int) -> None:
+    m = min(m, n - 1) if n > 1 else 0
+    nlp, x_ref = _random_qp(seed, n, m)
+    x0 = np.clip(np.random.default_rng(seed + 1).standard_normal(n), nlp.lbx, nlp.ubx)
+    res, ver = solve(nlp, x0, inner=inner)
+    assert_verified(res, ver)
+    np.testing.assert_allclose(res.x, x_ref, atol=1e-6)
+
+
+_QP_ARGS = {"seed": st.integers(0, 2**31 - 1), "n": st.integers(1, 8), "m": st.integers(0, 3)}
+
+
+@pytest.mark.parametrize("inner", ["tron", "active-set"])
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(**_QP_ARGS)
+def test_random_convex_qp_matches_reference(inner: str, seed: int, n: int, m: int) -> None:
+    """Newton inner solvers: any strictly convex QP with bounds and equalities, to 1e-6."""
+    _check_random_qp(inner, seed, n, m)
+
+
+@pytest.mark.parametrize("inner", ["lbfgsb", "slsqp"])
+@settings(max_examples=15, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(**_QP_ARGS)
+def test_random_convex_qp_first_order_inner(inner: str, seed: int, n: int, m: int) -> None:
+    """First-order inner solvers on a fixed (derandomized) sample of random QPs: they pass on
+    all but about 1 in 300 random QPs (see the xfail below), so a random sample would make the
+    test flaky rather than informative."""
+    _check_random_qp(inner, seed, n, m)
+
+
+@pytest.mark.parametrize("inner", [
+    pytest.param("lbfgsb", marks=pytest.mark.xfail(strict=True, reason=(
+        "measured: pg stalls at ~7e-6, x error 1.5e-5 (> 1e-6): with mu = 1e5 the AL "
+        "Hessian's condition ~1e6 puts the achievable decrease below the round-off of phi, "
+        "so L-BFGS-B's line search ends ABNORMAL; 1 of 300 random QPs"))),
+    pytest.param("slsqp", marks=pytest.mark.xfail(strict=True, reason=(
+        "measured: the same instance, x error 1.5e-5: SLSQP's line search at round-off"))),
+    "tron", "active-set"])
+def test_ill_conditioned_random_qp(inner: str) -> None:
+    """The random QP (seed 189928853, n=6, m=3) where first-order inner solvers fall short."""
+    _check_random_qp(inner, 189928853, 6, 3)
+
+
+# ------------------------------------------------------------------------------ options
+def test_default_multiplier_signs_and_counting() -> None:
+    nlp = build_problem("hs071")
+    res, ver = solve(nlp, nlp.x0)
+    assert_verified(res, ver)
+    # g1 = x1 x2 x3 x4 >= 25 is active at its lower bound: negative multiplier
+    assert res.lam_g[0] < 0
+    # each L_A gradient costs exactly one nlp.grad and one nlp.jac; no point twice
+    c = res.counters
+    assert c["n_grad"] == c["n_jac"] and c["n_f"] == c["n_g"] and c["n_hess"] <= c["n_grad"]
+    assert res.iterations >= 1 and res.inner_iterations >= res.iterations - 1
+    assert res.cg_iterations >= 0 and res.solver == "al"
+    # trace: one row per inner iteration plus the start, cumulative counters
+    rows = res.trace
+    assert len(rows) == res.inner_iterations + 1
+    assert [r["iteration"] for r in rows] == list(range(len(rows)))
+    assert all(a["n_grad"] <= b["n_grad"] for a, b in zip(rows, rows[1:], strict=False))
+    assert {"mu", "outer", "inf_pr", "inf_du", "f", "time"} <= set(rows[0])
+    sv, lv = get_solver("al").versions()
+    assert sv.startswith("robobench-al ") and "scipy" in lv and "numpy" in lv
+
+
+@pytest.mark.parametrize("precond", ["diag", "ichol"])
+def test_tron_preconditioners(precond: str) -> None:
+    for pid in ("hs071", "arm-ig"):
+        nlp = build_problem(pid)
+        res, ver = solve(nlp, nlp.x0, precond=precond, direct=False)
+        assert_verified(res, ver)
+        assert res.cg_iterations > 0
+
+
+@pytest.mark.parametrize("inner,precond", [("tron", "none"), ("tron", "diag"),
+                                           ("tron", "ichol"), ("active-set", "none")])
+def test_sparse_code_path(inner: str, precond: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Force the scipy.sparse model (CSR Jacobian/Hessian, spilu, SuperLU inertia) that the
+    larger problems use, on small ones with known solutions."""
+    import robobench.solvers.al.model as model_mod
+
+    problems = ("hs071", "arm-ig", "eq-qp")
+    f_dense = {pid: solve(build_problem(pid), build_problem(pid).x0)[0].f for pid in problems}
+    monkeypatch.setattr(model_mod, "DENSE_MAX_N", 0)
+    for pid in problems:
+        nlp = build_problem(pid)
+        assert not ALModel(nlp).dense
+        res, ver = solve(nlp, nlp.x0, inner=inner, precond=precond)
+        assert_verified(res, ver)
+        assert res.f == pytest.approx(f_dense[pid], abs=1e-6)
+        if inner == "tron":
+            assert res.cg_iterations > 0  # no direct steps on a sparse model
+
+
+@pytest.mark.parametrize("inner", ["tron", "active-set"])
+def test_algencan_penalty_rule(inner: str) -> None:
+    for pid in ("hs071", "eq-qp"):
+        nlp = build_problem(pid)
+        res, ver = solve(nlp, nlp.x0, penalty="algencan", inner=inner)
+        assert_verified(res, ver)
+        assert res.f == pytest.approx(nlp.meta.f_best, abs=1e-6)
+
+
+def test_warm_starts() -> None:
+    nlp = build_problem("arm-ig")
+    al = get_solver("al")()
+    cold = al.solve(nlp, nlp.x0)
+    assert_verified(cold, verify(nlp, cold.x, cold.lam_g, cold.lam_x))
+    # restarting at the solution with its multipliers (warm=auto -> primal-dual) is immediate
+    same = al.solve(nlp, cold.x, lam_g0=cold.lam_g)
+    assert same.solver_specific["warm"] == "primal-dual"
+    assert same.status == Status.CONVERGED and same.counters["n_grad"] <= 2
+    # primal-dual asked for without multipliers falls back to primal, and says so
+    fallback = al.solve(nlp, cold.x, options={"warm": "primal-dual"})
+    assert fallback.solver_specific["warm"] == "primal (no lam_g0 given)"
+    # a disturbed cost: warm starts with multipliers need fewer gradients than primal ones
+    other = nlp.disturb(0.01, seed=1)
+    runs = {}
+    for warm, lam in (("primal", None), ("primal-dual", cold.lam_g), ("lsq", None)):
+        res = al.solve(other, cold.x, lam_g0=lam, options={"warm": warm, "mu0": 1e3})
+        assert res.solver_specific["warm"] == warm
+        assert_verified(res, verify(other, res.x, res.lam_g, res.lam_x))
+        runs[warm] = res.counters["n_grad"]
+    assert runs["primal-dual"] < runs["primal"] and runs["lsq"] < runs["primal"], runs
+
+
+def test_lsq_multipliers_respect_signs() -> None:
+    from robobench.solvers.al.warm import lsq_multipliers
+
+    nlp = build_problem("hs071")
+    cold, _ = solve(nlp, nlp.x0)
+    lam = lsq_multipliers(ALModel(nlp), cold.x)
+    np.testing.assert_allclose(lam, cold.lam_g, atol=1e-5)
+    # at x0 = (1, 5, 5, 1) the inequality g1 = 25 is active at its lower bound only
+    lam0 = lsq_multipliers(ALModel(nlp), nlp.x0)
+    assert lam0[0] <= 0
+
+
+def test_budgets_and_infeasibility() -> None:
+    nlp = build_problem("hs071")
+    res, _ = solve(nlp, nlp.x0, max_iter=1)
+    assert res.status == Status.MAX_ITER and res.iterations == 1
+    res, _ = solve(nlp, nlp.x0, max_inner=1, max_iter=2)
+    assert res.status == Status.MAX_ITER and res.inner_iterations <= 2
+    res, _ = solve(nlp, nlp.x0, max_time=0.0)
+    assert res.status == Status.TIME_LIMIT
+    x = ca.SX.sym("x", 2)  # x1^2 + x2^2 = -1 has no solution
+    bad = NLP(ProblemDef(name="infeasible", family="test", x=x, f=x[0] + x[1],
+                         g=ca.sumsqr(x), lbg=np.array([-1.0]), ubg=np.array([-1.0]),
+                         lbx=-INF * np.ones(2), ubx=INF * np.ones(2), x0=np.ones(2)))
+    res, ver = solve(bad, bad.x0)
+    assert res.status == Status.INFEASIBLE, res.message
+    assert not ver.verified
+
+
+def test_bad_options() -> None:
+    nlp = build_problem("eq-qp")
+    with pytest.raises(BadInput):
+        get_solver("al")().solve(nlp, nlp.x0, options={"inner": "newton"})
+    with pytest.raises(BadInput):
+        get_solver("al")().solve(nlp, nlp.x0, options={"inners": "tron"})
+
+
+# ------------------------------------------------------------------------------ building blocks
+def test_model_gradient_and_hessian_match_finite_differences() -> None:
+    nlp = build_problem("hs071")
+    model = ALModel(nlp)
+    rng = np.random.default_rng(0)
+    model.set_multipliers(rng.standard_normal(nlp.m), 7.0)
+    x = np.array([1.3, 4.1, 3.9, 1.6])
+    g = model.grad(x).copy()
+    H = np.asarray(model.hess(x))
+    h = 1e-6
+    fd = np.array([(model.obj(x + h * e) - model.obj(x - h * e)) / (2 * h) for e in np.eye(4)])
+    np.testing.assert_allclose(g, fd, rtol=1e-6, atol=1e-6)
+    fdh = np.array([(model.grad(x + h * e) - model.grad(x - h * e)) / (2 * h)
+                    for e in np.eye(4)])
+    np.testing.assert_allclose(H, fdh, rtol=1e-5, atol=1e-4)
+    # the cache: asking again at the same point does not evaluate again, a trial point in
+    # between does not evict the anchor, and a change of (lam, mu) re-evaluates nothing
+    model.hess(x)
+    before = nlp.counters.as_dict()
+    model.obj(x + 0.1)
+    after_trial = nlp.counters.as_dict()
+    model.obj(x), model.grad(x), model.hess(x)
+    assert nlp.counters.as_dict() == after_trial
+    assert after_trial["n_f"] == before["n_f"] + 1 and after_trial["n_grad"] == before["n_grad"]
+    model.set_multipliers(np.zeros(nlp.m), 100.0)
+    model.obj(x), model.grad(x)
+    assert nlp.counters.as_dict() == after_trial
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_trust_region_subproblem_solvers(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    n = 6
+    M = rng.standard_normal((n, n))
+    H = (M + M.T) / 2 + (3.0 if seed % 2 else -1.0) * np.eye(n)
+    g = rng.standard_normal(n)
+    delta = 0.5
+    d, _ = trs_dense(H, g, delta)
+    ds, _ = trs_sparse(sp.csr_matrix(H), g, delta, rtol=1e-8, maxit=200)
+    dm, _ = trs_more_sorensen(H, g, delta, rtol=1e-8, maxit=200)
+    q = lambda v: g @ v + 0.5 * v @ H @ v  # noqa: E731
+    assert np.linalg.norm(d) <= delta * (1 + 1e-8)
+    # global optimality on the ball: no random feasible point is better
+    for _ in range(200):
+        v = rng.standard_normal(n)
+        v *= delta * rng.random() ** (1 / n) / np.linalg.norm(v)
+        assert q(d) <= q(v) + 1e-10
+    assert q(ds) == pytest.approx(q(d), abs=1e-6)
+    assert q(dm) == pytest.approx(q(d), abs=1e-6)
+    assert np.linalg.norm(ds) <= delta * (1 + 1e-8) and np.linalg.norm(dm) <= delta * (1 + 1e-8)
