@@ -209,17 +209,22 @@ def run(problems: tuple[str, ...], solvers: tuple[str, ...], seeds: int, first_s
 @click.option("--timeout", default=None, type=click.FloatRange(0.1),
               help="override the suite's wall-clock limit per run")
 @click.option("--dry-run", is_flag=True, help="list the runs without executing them")
+@click.option("--only-solver", "only_solvers", multiple=True, metavar="NAME",
+              help="run only this solver's runs (repeatable; runs they warm-start from stay)")
+@click.option("--only-problem", "only_problems", multiple=True, metavar="GLOB",
+              help="run only problems whose name matches (repeatable, e.g. 'mpcc-*')")
 @_common_exec_options
 @guarded
-def suite(name: str, timeout: float | None, dry_run: bool, out: str, jobs: int,
-          dask: str | None, force: bool, rerun_failed: bool, rerun_timeouts: bool,
-          memory: int) -> None:
+def suite(name: str, timeout: float | None, dry_run: bool, only_solvers: tuple[str, ...],
+          only_problems: tuple[str, ...], out: str, jobs: int, dask: str | None, force: bool,
+          rerun_failed: bool, rerun_timeouts: bool, memory: int) -> None:
     """Run a study (robobench/bench/suites/NAME.toml or a path to a TOML file)."""
     import time
 
-    from robobench.bench.suite import load_suite
+    from robobench.bench.suite import filter_specs, load_suite
 
     s = load_suite(name)
+    s.specs = filter_specs(s.specs, only_solvers, only_problems)
     if timeout is not None:
         for spec in s.specs:
             spec.timeout = timeout

@@ -136,6 +136,25 @@ def expand_globs(where: str, names: list[str]) -> list[str]:
     return out
 
 
+def filter_specs(specs: list[RunSpec], solvers: tuple[str, ...] = (),
+                 problems: tuple[str, ...] = ()) -> list[RunSpec]:
+    """Keep the runs of the given solvers / problem-name globs, plus the stored-solution runs
+    they warm-start from (a warm run without its reference cannot start)."""
+    import fnmatch
+
+    for name in solvers:
+        get_solver(name)  # unknown names are bad input, not an empty study
+    keep = [s for s in specs
+            if (not solvers or s.solver in solvers)
+            and (not problems or any(fnmatch.fnmatch(s.problem.partition(":")[0], g)
+                                     for g in problems))]
+    if not keep:
+        raise BadInput("the filters select no run of this suite")
+    needed = {s.warm_from for s in keep if s.warm_from}
+    refs = [s for s in specs if s.key in needed and s not in keep]
+    return refs + keep
+
+
 def load_suite(name: str, _seen: tuple[str, ...] = ()) -> Suite:
     path = resolve_suite_path(name)
     if path.stem in _seen:
