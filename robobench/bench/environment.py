@@ -58,16 +58,13 @@ def _cpu() -> str:
 
 
 def _blas() -> str:
-    try:
-        from threadpoolctl import threadpool_info
+    import numpy  # noqa: F401 - load numpy's BLAS so that threadpoolctl can see it
+    import scipy.linalg  # noqa: F401
+    from threadpoolctl import threadpool_info
 
-        return "; ".join(f"{i.get('internal_api')} {i.get('version')} "
-                         f"({i.get('num_threads')} threads)" for i in threadpool_info())
-    except Exception:
-        import numpy as np
-
-        cfg = getattr(np, "show_config", None)
-        return "numpy " + np.__version__ if cfg is None else "see numpy.show_config()"
+    return "; ".join(f"{i.get('internal_api')} {i.get('version')} "
+                     f"({i.get('num_threads')} threads, {i.get('filepath', '').split('/')[-1]})"
+                     for i in threadpool_info()) or "unknown"
 
 
 def capture(solver_versions: dict[str, tuple[str, str]] | None = None) -> dict[str, Any]:
