@@ -125,7 +125,11 @@ def execute(spec: RunSpec, warm: dict[str, Any] | None = None) -> dict[str, Any]
         row.update(meta_fields(nlp))
         x0, lg0, lx0 = start_point(nlp, spec, warm)
         row["x0"] = x0
-        solver = get_solver(spec.solver)()
+        cls = get_solver(spec.solver)
+        ok, why = cls.available()
+        if not ok:
+            raise RuntimeError(f"solver {spec.solver!r} is unavailable: {why}")
+        solver = cls()
         if spec.formulation == MPCC_HOMOTOPY:
             res, nlp = _solve_homotopy(solver, nlp, x0, lg0, lx0, spec.options)
         else:
