@@ -53,8 +53,8 @@ def test_same_suite_and_seeds_give_identical_starts_and_counters(tmp_path):
              for p in ("arm-ig", "quadruped-ig") for s in ("al", "ipopt", "slsqp")
              for seed in (0, 1)]
     frames = []
-    for i in range(2):
-        execute_plan(specs, Store(tmp_path / str(i)), jobs=2)
+    for i, jobs in enumerate((1, 2)):  # serial and parallel must agree
+        execute_plan(specs, Store(tmp_path / str(i)), jobs=jobs)
         frames.append(Store(tmp_path / str(i)).runs(heavy=True).sort_values("run_key")
                       .reset_index(drop=True))
     a, b = frames
