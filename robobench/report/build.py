@@ -37,7 +37,7 @@ from robobench.solvers.base import BadInput
 SectionFn = Callable[["ReportContext"], "str | None"]
 
 #: modules that register sections when imported (an absent module is skipped)
-SECTION_MODULES: tuple[str, ...] = ("robobench.report.trajectories",)
+SECTION_MODULES: tuple[str, ...] = ("robobench.report.trajectories", "robobench.report.claims")
 
 #: above this many problems a study's per-problem figures get one panel per problem *name*
 MAX_PANELS = 16
