@@ -237,8 +237,11 @@ def test_sparse_code_path(inner: str, precond: str, monkeypatch: pytest.MonkeyPa
         res, ver = solve(nlp, nlp.x0, inner=inner, precond=precond)
         assert_verified(res, ver)
         assert res.f == pytest.approx(f_dense[pid], abs=1e-6)
-        if inner == "tron":
-            assert res.cg_iterations > 0  # no direct steps on a sparse model
+        if inner == "tron":  # sparse direct steps (SuperLU inertia) or Steihaug CG
+            assert res.cg_iterations > 0 or res.solver_specific["direct_steps"] > 0
+            plain, ver = solve(nlp, nlp.x0, inner=inner, precond=precond, direct=False)
+            assert_verified(plain, ver)
+            assert plain.cg_iterations > 0 and plain.solver_specific["direct_steps"] == 0
 
 
 @pytest.mark.parametrize("inner", ["tron", "active-set"])
@@ -337,6 +340,72 @@ def test_model_gradient_and_hessian_match_finite_differences() -> None:
     model.set_multipliers(np.zeros(nlp.m), 100.0)
     model.obj(x), model.grad(x)
     assert nlp.counters.as_dict() == after_trial
+
+
+def test_model_reduction_and_linearized_multipliers() -> None:
+    nlp = build_problem("hs071")
+    model = ALModel(nlp)
+    rng = np.random.default_rng(1)
+    model.set_multipliers(rng.standard_normal(nlp.m), 50.0)
+    x = np.array([1.3, 4.1, 3.9, 1.6])
+    d = 1e-3 * rng.standard_normal(4)
+    # the term-by-term reduction is phi(x) - phi(x + d)
+    assert model.reduction(x, x + d) == pytest.approx(model.obj(x) - model.obj(x + d),
+                                                      rel=1e-9, abs=1e-12)
+    # at d = 0 the linearized estimate is the primal one, lam - mu r(x), and the Hessian
+    # built with it is the exact generalized Hessian
+    y0 = model.linearized_multipliers(x, np.zeros(4))
+    lam_g, _ = model.nlp_multipliers(x)
+    np.testing.assert_allclose(y0, -lam_g, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(np.asarray(model.hess(x, y0)), np.asarray(model.hess(x)),
+                               rtol=1e-12, atol=1e-12)
+    # the linearization error of c is O(||d||^2): the two estimates differ by mu O(||d||^2)
+    model.grad(x)
+    y1 = model.linearized_multipliers(x, d)
+    model.grad(x + d)
+    lam_g1, _ = model.nlp_multipliers(x + d)
+    assert np.abs(y1 + lam_g1).max() < 50.0 * 100 * float(d @ d)
+
+
+@pytest.mark.parametrize("hessian", ["pd", "primal"])
+def test_hessian_options(hessian: str) -> None:
+    for pid in ("hs071", "arm-ig", "eq-qp"):
+        nlp = build_problem(pid)
+        res, ver = solve(nlp, nlp.x0, hessian=hessian)
+        assert_verified(res, ver)
+        if nlp.meta.f_best is not None:
+            assert res.f == pytest.approx(nlp.meta.f_best, abs=1e-6)
+
+
+# ------------------------------------------------------------------------------ trajectories
+def test_contact_problem_noslip_converges() -> None:
+    """The study's Motion 1 with no-slip contacts (complementarity, product-eq), N = 6."""
+    nlp = build_problem("arm-two-walls:N=6,friction=noslip")
+    res, ver = solve(nlp, nlp.x0)
+    assert_verified(res, ver)
+    assert res.status == Status.CONVERGED, res.message
+    assert nlp.comp_residual(res.x) < 1e-6
+    assert res.inner_iterations < 300
+
+
+def test_cartpole_swingup_n10_algencan_ichol() -> None:
+    """Kelly's cart-pole (N = 10) from the reference start: ALGENCAN's rule (small initial
+    penalty, multipliers updated every outer iteration) with TRON preconditioned by the
+    shifted Cholesky factor (docs/al.md, section 9)."""
+    nlp = build_problem("cartpole-swingup:N=10")
+    res, ver = solve(nlp, nlp.x0, penalty="algencan", precond="ichol", max_time=20)
+    assert_verified(res, ver)
+    assert 50 < res.f < 60  # Kelly's branch (J = 55.2 at N = 10)
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(reason="known weakness (docs/al.md, section 9): the Nocedal-Wright rule "
+                   "with mu0 = 10 drives TRON to an infeasible point of the penalty path",
+                   strict=False)
+def test_cartpole_swingup_n10_defaults() -> None:
+    nlp = build_problem("cartpole-swingup:N=10")
+    res, ver = solve(nlp, nlp.x0, max_time=20)
+    assert_verified(res, ver)
 
 
 @pytest.mark.parametrize("seed", range(6))

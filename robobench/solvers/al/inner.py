@@ -131,12 +131,12 @@ class SlsqpInner(_ScipyInner):
 
 
 def make_inner(name: str, model: ALModel, precond: str = "none",
-               direct: bool = True) -> InnerSolver:
+               direct: bool = True, hessian: str = "pd") -> InnerSolver:
     """The inner solver called ``name`` (one of :data:`INNER_SOLVERS`)."""
     if name == "tron":
         from robobench.solvers.al.inner_tron import TronInner
 
-        return TronInner(model, precond=precond, direct=direct)
+        return TronInner(model, precond=precond, direct=direct, hessian=hessian)
     if name == "active-set":
         from robobench.solvers.al.inner_active import ActiveSetInner
 

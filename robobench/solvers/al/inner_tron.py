@@ -10,13 +10,19 @@ model ``q(s) = g's + 1/2 s'Bs`` built on the exact generalized Hessian of phi (m
 2. *Subspace minimisation* (``dspcg``): on the variables free at the Cauchy point, a
    (preconditioned) Steihaug conjugate gradient solves the trust-region subproblem, then a
    projected search (``dprsrch``) along its direction bends onto the box; when that search
-   activates a new bound, the CG is restarted on the smaller face. On dense models
-   (``direct=True``) the Newton step of the face is tried first from one LAPACK Cholesky
-   factorization: when ``B_FF`` is positive definite and the step is inside the trust region
-   it is exactly the point CG would converge to, at a fraction of the Python-level cost.
+   activates a new bound, the CG is restarted on the smaller face. With ``direct=True`` the
+   Newton step of the face is tried first from one factorization (LAPACK Cholesky for dense
+   models, SuperLU with its inertia for sparse ones): when ``B_FF`` is positive definite and
+   the step is inside the trust region it is exactly the point CG would converge to.
 3. *Ratio test and radius update* as in TRON: ``rho = ared / pred`` where ``ared`` is the
    decrease of phi, i.e. of ``L_A`` *after the magic step* (which only adds decrease, Orban's
-   NLP.py), and ``pred = -q(s)`` the model's; accept for ``rho > eta0``.
+   NLP.py), summed term by term (model.py ``reduction``), and ``pred = -q(s)`` the model's;
+   accept for ``rho > eta0``. When both are at round-off level, the step is accepted if it
+   reduces the projected gradient (Conn, Gould & Toint, *Trust-Region Methods*, 17.4).
+
+``hessian="pd"`` (default): the curvature term of ``B`` uses the primal-dual multiplier
+estimate ``lam - mu r_lin`` of the last accepted step (model.py ``linearized_multipliers``)
+instead of ``lam - mu r(x)``, whose error ``mu O(||d||^2)`` spoils the model at large ``mu``.
 
 Preconditioners (``precond``): ``none``; ``diag`` (|diag B|, floored); ``ichol``: a Cholesky
 factorization of ``B_FF + tau I`` with Lin & Moré's shift strategy for dense problems, and
@@ -162,6 +168,26 @@ def _to_boundary(wMw: float, wMd: float, dMd: float, delta2: float) -> float:
     return (-wMd + math.sqrt(disc)) / dMd
 
 
+def _sparse_spd_solve(B: sp.csr_matrix, idx: np.ndarray, b: np.ndarray) -> np.ndarray | None:
+    """B_FF^-1 b when B_FF (rows/columns idx of B) is positive definite, else None.
+
+    scipy has no sparse Cholesky: SuperLU in symmetric mode with diagonal pivoting gives the
+    inertia through the signs of U's diagonal (Sylvester), as in inner_active.py's
+    ``_SparseLDL``. Positive definite iff every pivot is positive and none was off-diagonal.
+    """
+    Bf = B[idx][:, idx].tocsc()
+    try:
+        lu = spla.splu(Bf, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                       options={"SymmetricMode": True})
+    except RuntimeError:  # exactly singular
+        return None
+    d = lu.U.diagonal()
+    if not (np.all(d > 0) and np.all(np.isfinite(d)) and np.array_equal(lu.perm_r, lu.perm_c)):
+        return None
+    w = lu.solve(b)
+    return w if np.all(np.isfinite(w)) else None
+
+
 def _amax(v: np.ndarray) -> float:
     return float(np.abs(v).max()) if v.size else 0.0
 
@@ -183,11 +209,17 @@ class TronInner(InnerSolver):
     MAX_SEARCH = 60
     #: consecutive round-off-level iterations before the inner solve is declared stalled
     MAX_NOISE = 5
+    #: a round-off-level step must cut the projected gradient by this factor to count as
+    #: progress
+    NOISE_PROGRESS = 0.9
 
-    def __init__(self, model: ALModel, precond: str = "none", direct: bool = True):
+    def __init__(self, model: ALModel, precond: str = "none", direct: bool = True,
+                 hessian: str = "pd"):
         super().__init__(model)
+        self.pd = hessian == "pd"
+        self.y_h: np.ndarray | None = None
         self.precond = precond
-        self.direct = bool(direct) and model.dense
+        self.direct = bool(direct)
         self.direct_steps = 0
         self.delta: float | None = None
         self.alpha_c = 1.0
@@ -268,19 +300,25 @@ class TronInner(InnerSolver):
         """The Newton step on the face, -B_FF^-1 g_F, when B_FF is positive definite and the
         step lies inside the trust region; None otherwise (then Steihaug CG runs).
 
-        This is the point Steihaug CG converges to in that case, obtained with one dense
-        Cholesky factorization instead of up to n_free Python-level CG iterations; it is used
-        for dense models only (``direct=True``), where the factorization costs microseconds.
+        This is the point Steihaug CG converges to in that case, obtained with one
+        factorization (dense LAPACK Cholesky, or sparse SuperLU with its inertia) instead of
+        up to n_free Python-level CG iterations, which on ill-conditioned faces at large mu
+        hit their cap and stop at a poor step.
         """
-        if not isinstance(B, np.ndarray):
-            return None
         idx = np.flatnonzero(free)
-        Bf = B[idx][:, idx]
-        L, info = dpotrf(Bf, lower=1, clean=0)  # raw LAPACK: 6 us instead of 25 us
-        if info != 0:
-            return None
-        wf, info = dpotrs(L, -gqf[idx], lower=1)
-        if info != 0 or not float(wf @ wf) <= delta * delta:
+        if isinstance(B, np.ndarray):
+            Bf = B[idx][:, idx]
+            L, info = dpotrf(Bf, lower=1, clean=0)  # raw LAPACK: 6 us instead of 25 us
+            if info != 0:
+                return None
+            wf, info = dpotrs(L, -gqf[idx], lower=1)
+            if info != 0:
+                return None
+        else:
+            wf = _sparse_spd_solve(B, idx, -gqf[idx])
+            if wf is None:
+                return None
+        if not float(wf @ wf) <= delta * delta:
             return None
         w = np.zeros(B.shape[0])
         w[idx] = wf
@@ -353,7 +391,7 @@ class TronInner(InnerSolver):
             if delta <= 1e-15 * max(1.0, _amax(x)):
                 status = "stalled"
                 break
-            B = model.hess(x)
+            B = model.hess(x, self.y_h if self.pd else None)
             xc = self._cauchy(x, g, B, delta)
             xt, k = self._subspace(x, xc, g, B, delta, min(0.1, math.sqrt(pgn)))
             cg_total += k
@@ -367,13 +405,18 @@ class TronInner(InnerSolver):
             gs = float(g @ s)
             prered = -(gs + 0.5 * float(s @ (B @ s)))
             phit = model.obj(xt)
-            actred = phi - phit
+            actred = model.reduction(x, xt)
             tiny = eps10 * max(1.0, abs(phi))
             if prered <= tiny and abs(actred) <= tiny:
-                # both reductions at round-off level: the ratio means nothing; take the step
-                # (phi did not grow beyond noise) but give up after a few such iterations
-                accept = True
-                noise += 1
+                # both reductions at round-off level: the ratio means nothing. Judge the step
+                # by the projected gradient instead (Conn, Gould & Toint, Trust-Region
+                # Methods, section 17.4): near a minimiser Newton's step reduces it even when
+                # phi cannot resolve the decrease. Give up after a few steps without progress.
+                pgt = _amax(model.pg_vector(xt, model.grad(xt)))
+                accept = pgt < pgn
+                noise = noise + 1 if pgt > self.NOISE_PROGRESS * pgn else 0
+                if not accept:
+                    self.delta = self.SIGMA2 * min(delta, snorm)
             else:
                 noise = 0
                 if self._first:  # TRON: the first step calibrates the initial radius
@@ -392,6 +435,8 @@ class TronInner(InnerSolver):
                 self.delta = delta
                 accept = prered > 0 and actred > self.ETA0 * prered
             if accept:
+                if self.pd:
+                    self.y_h = model.linearized_multipliers(x, s)
                 x = xt
                 phi, g = model.obj_grad(x)
                 pgn = _amax(model.pg_vector(x, g))

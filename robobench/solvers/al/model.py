@@ -47,14 +47,14 @@ class _Point:
     """NLP evaluations at one x, plus the (lam, mu)-dependent quantities derived from them."""
 
     __slots__ = ("x", "key", "f", "c", "gf", "J", "ver", "s", "r", "phi", "gver", "y", "grad",
-                 "hver", "H")
+                 "hver", "H", "hy")
 
     def __init__(self, x: np.ndarray, f: float, c: np.ndarray):
         self.x, self.f, self.c = x, f, c
         self.key = x.tobytes()
         self.gf = self.J = None
         self.ver = self.gver = self.hver = -1
-        self.s = self.r = self.y = self.grad = self.H = None
+        self.s = self.r = self.y = self.grad = self.H = self.hy = None
         self.phi = 0.0
 
 
@@ -188,18 +188,26 @@ class ALModel:
         p = self._with_gradient(x)
         return p.phi, p.grad
 
-    def hess(self, x: np.ndarray) -> np.ndarray | sp.csr_matrix:
-        """Generalized Hessian of phi at x (dense array or CSR), once per (x, lam, mu).
+    def hess(self, x: np.ndarray, y: np.ndarray | None = None) -> np.ndarray | sp.csr_matrix:
+        """Generalized Hessian of phi at x (dense array or CSR), once per (x, lam, mu, y).
 
         ``nlp.hess_values(x, lam_g=-y)`` gives ``Hess f - sum y_i Hess c_i`` (nlp.py's
         Lagrangian is ``f + lam_g'g``; here the AL's multiplier estimate is ``y``), then
         ``mu J_A' J_A`` is added for the rows whose slack is at a bound.
+
+        ``y=None`` uses the primal estimate ``y(x) = lam - mu r(x)`` (the exact generalized
+        Hessian of phi); a given ``y`` is an independent (primal-dual) estimate for the
+        curvature term, see :meth:`linearized_multipliers`.
         """
         p = self._with_gradient(x)
-        if p.hver == self._ver:
+        ykey = None if y is None else y.tobytes()
+        if p.hver == self._ver and getattr(p, "hy", None) == ykey:
             return p.H
         nlp = self.nlp
-        lam_g = -p.y if self.m else np.zeros(0)
+        if self.m:
+            lam_g = -(p.y if y is None else y)
+        else:
+            lam_g = np.zeros(0)
         hv = nlp.hess_values(x, lam_g, 1.0)
         if self.dense:
             H = np.zeros(self.n * self.n)
@@ -219,8 +227,35 @@ class ALModel:
                 act = self.active_rows(p).astype(float)
                 JA = sp.diags(act) @ p.J
                 H = (H + self.mu * (JA.T @ JA)).tocsr()
-        p.H, p.hver = H, self._ver
+        p.H, p.hver, p.hy = H, self._ver, ykey
         return H
+
+    def reduction(self, x: np.ndarray, xt: np.ndarray) -> float:
+        """``phi(x) - phi(xt)``, summed term by term (``f - f_t - lam'(r - r_t) + mu/2
+        (r - r_t)'(r + r_t)``) so that the cancellation of the large penalty terms at large
+        ``mu`` does not swamp a small reduction."""
+        p, q = self._derived(self._point(x)), self._derived(self._point(xt))
+        if not self.m:
+            return p.f - q.f
+        dr = p.r - q.r
+        return (p.f - q.f) - float(self.lam @ dr) + 0.5 * self.mu * float(dr @ (p.r + q.r))
+
+    def linearized_multipliers(self, x: np.ndarray, d: np.ndarray) -> np.ndarray:
+        """``lam - mu r_lin``: the multiplier estimate at ``x + d`` from the linearized
+        constraints ``c + J d`` (after the magic step on them).
+
+        This is the dual iterate of Newton's method on the primal-dual system
+        ``grad f - J'y = 0, r(x) + (y - lam)/mu = 0`` (Gould 1986; Armand & Omheni 2017):
+        its primal step is Newton's step on phi, but the curvature term of the Hessian uses
+        this independent ``y`` instead of ``lam - mu r(x)``, whose error ``mu O(||d||^2)``
+        makes the primal model useless for steps longer than ``mu^-1/2``.
+        """
+        p = self._with_gradient(x)
+        if not self.m:
+            return np.zeros(0)
+        cl = p.c + p.J @ d
+        sl = np.minimum(np.maximum(cl - self.lam / self.mu, self.lbg), self.ubg)
+        return self.lam - self.mu * (cl - sl)
 
     # ------------------------------------------------------------------ derived measures
     def active_rows(self, p: _Point) -> np.ndarray:

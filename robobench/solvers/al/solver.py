@@ -67,9 +67,13 @@ class ALSolver(Solver):
         "max_inner": OptionSpec(int, 1000, "iteration cap of each inner solve"),
         "precond": OptionSpec(str, "none", "CG preconditioner of tron", ("none", "diag",
                                                                           "ichol")),
-        "direct": OptionSpec(bool, True, "tron on dense models (n <= 150): take the Cholesky "
-                             "Newton step on the face when it is inside the trust region, "
-                             "instead of iterating CG to it"),
+        "direct": OptionSpec(bool, True, "tron: take the Newton step on the face (dense "
+                             "Cholesky, or SuperLU with its inertia for sparse models) when "
+                             "the face Hessian is positive definite and the step is inside "
+                             "the trust region, instead of iterating CG to it"),
+        "hessian": OptionSpec(str, "pd", "tron's curvature term: pd = Hessian of the "
+                              "Lagrangian at the primal-dual (linearized) multiplier estimate, "
+                              "primal = exact generalized Hessian of the AL", ("pd", "primal")),
         "acceptable_tol": OptionSpec(float, 1e-6, "a run stopped by a budget or stall test "
                                      "within this feasibility and projected gradient is "
                                      "'acceptable'"),
@@ -112,7 +116,7 @@ class ALSolver(Solver):
         if model.m == 0:  # nothing is penalised: one inner solve to the final tolerance
             omega = rule.omega = omega_star
         inner = make_inner(opts["inner"], model, precond=opts["precond"],
-                           direct=opts["direct"])
+                           direct=opts["direct"], hessian=opts["hessian"])
         max_inner = int(opts["max_inner"])
         mu_max = float(opts["mu_max"])
         stall_limit = int(opts["stall_increases"])
