@@ -136,13 +136,13 @@ def c4(df: pd.DataFrame) -> Verdict:
 
 def c5(df: pd.DataFrame) -> Verdict:
     d = df[(df["solver"] == "al") & (df["study"] == "ch3-warm-strategy")]
-    t = _ranking(d, "warm")
-    best = _best(t, "warm", ("median_n_grad", "rate"))
-    flags = [b == "primal-dual" for b in best.values()]
+    t = _ranking(d, "config")
+    best = _best(t, "config", ("median_n_grad", "rate"))
+    flags = ["warm=primal-dual" in b for b in best.values()]
     return Verdict("C5: the primal-dual warm start is the best warm start for AL.",
-                   "best = lowest median n_grad over solved runs; reproduced if primal-dual is "
-                   "best on every IG problem", _verdict(flags),
-                   f"best: {best}. " + _fmt(t, "warm"),
+                   "best = lowest median n_grad over solved runs (any initial penalty); "
+                   "reproduced if a primal-dual configuration is best on every IG problem", _verdict(flags),
+                   f"best: {best}. " + _fmt(t, "config"),
                    "robobench suite ch3-warm-strategy && robobench report")
 
 
