@@ -141,7 +141,8 @@ def c5(df: pd.DataFrame) -> Verdict:
     flags = ["warm=primal-dual" in b for b in best.values()]
     return Verdict("C5: the primal-dual warm start is the best warm start for AL.",
                    "best = lowest median n_grad over solved runs (any initial penalty); "
-                   "reproduced if a primal-dual configuration is best on every IG problem", _verdict(flags),
+                   "reproduced if a primal-dual configuration is best on every IG problem",
+                   _verdict(flags),
                    f"best: {best}. " + _fmt(t, "config"),
                    "robobench suite ch3-warm-strategy && robobench report")
 
