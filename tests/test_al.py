@@ -182,9 +182,8 @@ def test_random_convex_qp_first_order_inner(inner: str, seed: int, n: int, m: in
         "measured: pg stalls at ~7e-6, x error 1.5e-5 (> 1e-6): with mu = 1e5 the AL "
         "Hessian's condition ~1e6 puts the achievable decrease below the round-off of phi, "
         "so L-BFGS-B's line search ends ABNORMAL; 1 of 300 random QPs"))),
-    pytest.param("slsqp", marks=pytest.mark.xfail(strict=True, reason=(
-        "measured: the same instance, x error 1.5e-5: SLSQP's line search at round-off"))),
-    "tron", "active-set"])
+    # slsqp stalled on it too (x error 1.5e-5) before the default row scaling
+    "slsqp", "tron", "active-set"])
 def test_ill_conditioned_random_qp(inner: str) -> None:
     """The random QP (seed 189928853, n=6, m=3) where first-order inner solvers fall short."""
     _check_random_qp(inner, 189928853, 6, 3)
@@ -398,14 +397,40 @@ def test_cartpole_swingup_n10_algencan_ichol() -> None:
     assert 50 < res.f < 60  # Kelly's branch (J = 55.2 at N = 10)
 
 
-@pytest.mark.slow
-@pytest.mark.xfail(reason="known weakness (docs/al.md, section 9): the Nocedal-Wright rule "
-                   "with mu0 = 10 drives TRON to an infeasible point of the penalty path",
-                   strict=False)
 def test_cartpole_swingup_n10_defaults() -> None:
+    """Kelly's cart-pole (N = 10) from the reference start with the default options. It
+    needs the row scaling (docs/al.md, sections 1 and 9): unscaled, the first subproblems end
+    far from feasible and the run ends infeasible."""
     nlp = build_problem("cartpole-swingup:N=10")
     res, ver = solve(nlp, nlp.x0, max_time=20)
     assert_verified(res, ver)
+    assert res.status == Status.CONVERGED, res.message
+    assert 50 < res.f < 60
+
+
+def test_row_scaling_maps_multipliers_back() -> None:
+    """scaling=rows works on D c(x); the returned multipliers are the unscaled NLP's."""
+    nlp = build_problem("cartpole-swingup:N=10")
+    J = nlp.jac(nlp.x0).toarray()
+    d = 1.0 / np.maximum(1.0, np.abs(J).max(axis=1))
+    nlp.counters.reset()
+    model = ALModel(nlp)
+    model.set_scaling(nlp.x0, "rows")
+    assert np.allclose(model.dg, d) and d.min() < 0.1  # the defect rows are steep
+    assert nlp.counters.n_jac == 1
+    _, Js, c = model.derivatives(nlp.x0)
+    assert nlp.counters.n_jac == 1  # the scaled point stays cached
+    assert np.allclose(Js, d[:, None] * J) and np.allclose(c, d * nlp.g(nlp.x0))
+    lam_g = np.linspace(-1.0, 1.0, nlp.m)
+    assert np.allclose(model.model_multipliers(lam_g), -lam_g / d)
+    for pid in ("hs071", "arm-ig"):
+        nlp = build_problem(pid)
+        a, va = solve(nlp, nlp.x0, scaling="rows")
+        b, vb = solve(nlp, nlp.x0, scaling="none")
+        assert_verified(a, va)
+        assert_verified(b, vb)
+        assert a.f == pytest.approx(b.f, abs=1e-6)
+        assert np.allclose(a.lam_g, b.lam_g, atol=1e-4)
 
 
 @pytest.mark.parametrize("seed", range(6))

@@ -24,6 +24,10 @@ where ``A`` are the rows whose slack sits at a bound (all equality rows). For th
 have after minimising it over the slacks. The projected gradient in ``s`` is zero at ``s*``, so
 ``||P(z - grad L_A) - z||`` equals the projected gradient of ``phi`` in ``x``.
 
+Row scaling (``set_scaling``, solver option ``scaling=rows``, docs/al.md section 1): the model
+can work on ``D c(x)`` with bounds ``D lbg, D ubg``, ``d_i = 1 / max(1, ||J_i(x0)||_inf)``;
+:meth:`nlp_multipliers` maps the multipliers back (``lam_g = D lam_g_scaled``).
+
 Evaluations go only through the NLP's counted callbacks and are cached on ``x`` in two slots:
 the *anchor* (last point whose gradient was taken: f, c, grad f, J) and the *trial* (last point
 where only f and c were evaluated). A trust-region or line-search solver thus never pays twice
@@ -89,6 +93,11 @@ class ALModel:
         self.dense = (nlp.n <= DENSE_MAX_N) if dense is None else bool(dense)
         self.lam = np.zeros(self.m)
         self.mu = 10.0
+        #: row scaling: the model works on D c(x) with bounds D lbg, D ubg (D > 0)
+        self.dg = np.ones(self.m)
+        #: D != 1 (else the hot paths skip the products); D at the Jacobian's entries
+        self._scaled = False
+        self._jd = np.ones(len(nlp.jac_rows))
         self._ver = 0
         self._anchor: _Point | None = None
         self._trial: _Point | None = None
@@ -125,7 +134,10 @@ class ALModel:
         if t is not None and t.key == key:
             return t
         nlp = self.nlp
-        p = _Point(x.copy(), nlp.f(x), nlp.g(x) if self.m else np.zeros(0))
+        f, c = nlp.f(x), (nlp.g(x) if self.m else np.zeros(0))
+        if self._scaled:
+            c = self.dg * c
+        p = _Point(x.copy(), f, c)
         self._trial = p
         return p
 
@@ -148,6 +160,8 @@ class ALModel:
             p.gf = nlp.grad(x)
             if self.m:
                 jv = nlp.jac_values(x)
+                if self._scaled:
+                    jv = jv * self._jd
                 if self.dense:
                     J = np.zeros(self.m * self.n)
                     J[self._jflat] = jv
@@ -208,7 +222,8 @@ class ALModel:
             lam_g = -(p.y if y is None else y)
         else:
             lam_g = np.zeros(0)
-        hv = nlp.hess_values(x, lam_g, 1.0)
+        hv = (nlp.hess_values(x, lam_g * self.dg, 1.0) if self._scaled else
+              nlp.hess_values(x, lam_g, 1.0))
         if self.dense:
             H = np.zeros(self.n * self.n)
             H[self._hflat] = np.concatenate([hv, hv[self._hoff]])
@@ -285,6 +300,11 @@ class ALModel:
         r = self.residual(x)
         return float(np.abs(r).max()) if r.size else 0.0
 
+    def residual_norm_unscaled(self, x: np.ndarray) -> float:
+        """||(c - s) / D||_inf: the residual of the NLP's own rows (row scaling undone)."""
+        r = self.residual(x)
+        return float(np.abs(r / self.dg).max()) if r.size else 0.0
+
     def constraint_values(self, x: np.ndarray) -> np.ndarray:
         return self._point(x).c
 
@@ -299,9 +319,44 @@ class ALModel:
         with the sign of that bound; stationarity is then exactly the projected gradient.
         """
         p = self._with_gradient(x)
-        lam_g = np.clip(-p.y, -clip, clip) if self.m else np.zeros(0)
+        lam_g = np.clip(-p.y * self.dg, -clip, clip) if self.m else np.zeros(0)
         lam_x = self.pg_vector(x, p.grad) - p.grad
         return lam_g, lam_x
+
+    def model_multipliers(self, lam_g: np.ndarray) -> np.ndarray:
+        """robobench-convention ``lam_g`` (of the unscaled NLP) -> the AL's ``lam`` (scaled)."""
+        return -np.asarray(lam_g, float) / self.dg
+
+    def set_scaling(self, x: np.ndarray, mode: str) -> None:
+        """Choose the row scaling ``D`` from the Jacobian at ``x`` (counted once: the point
+        stays cached, rescaled in place, so the first inner iteration re-evaluates nothing).
+
+        ``rows``: ``d_i = 1 / max(1, ||J_i||_inf)``, equilibrating rows that are steeper
+        than 1 (row equilibration, e.g. Gill, Murray & Wright 1981, section 8.7; Curtis & Reid
+        1972); rows already at most 1 are kept. ``none``: D = 1.
+        """
+        if mode == "none" or not self.m:
+            return
+        p = self._with_gradient(x)
+        if self.dense:
+            rmax = np.abs(p.J).max(axis=1)
+        else:
+            rmax = np.asarray(abs(p.J).max(axis=1).todense()).ravel()
+        d = 1.0 / np.maximum(1.0, rmax)
+        if np.all(d == 1.0):
+            return
+        self.dg, self._jd, self._scaled = d, d[self._jr], True
+        self.lbg, self.ubg = self.nlp.lbg * d, self.nlp.ubg * d
+        p.c = p.c * d
+        if self.dense:
+            p.J = p.J * d[:, None]
+        else:
+            J = p.J.copy()
+            J.data = J.data * np.repeat(d, np.diff(J.indptr))
+            p.J = J
+        p.ver = p.gver = p.hver = -1
+        self._trial = None
+        self._ver += 1
 
     def infeasibility_at(self, x: np.ndarray) -> float:
         """1/2 ||c - P_box(c)||^2: the constraint violation (used by ALGENCAN's mu0 formula)."""

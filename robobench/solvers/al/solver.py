@@ -9,6 +9,9 @@ and then updates multipliers, penalty and tolerances by a rule (penalty.py: Noce
 Algorithm 17.4 = LANCELOT, or ALGENCAN's). It stops when ``||c - s||_inf <= eta*`` and the
 projected gradient ``<= omega*``.
 
+By default the rows are scaled by ``1 / max(1, ||J_i(x0)||_inf)`` (``scaling=rows``; model.py,
+docs/al.md section 1); convergence also checks the unscaled residual.
+
 Multipliers are returned in robobench's convention (L = f + lam_g'g + lam_x'x): ``lam_g =
 -(lam - mu (c - s))`` and ``lam_x`` the part of the gradient the box projection absorbs
 (model.py, ``nlp_multipliers``).
@@ -74,6 +77,9 @@ class ALSolver(Solver):
         "hessian": OptionSpec(str, "pd", "tron's curvature term: pd = Hessian of the "
                               "Lagrangian at the primal-dual (linearized) multiplier estimate, "
                               "primal = exact generalized Hessian of the AL", ("pd", "primal")),
+        "scaling": OptionSpec(str, "rows", "constraint row scaling from the Jacobian at the "
+                              "start: rows = divide each row by max(1, ||J_i||_inf)",
+                              ("none", "rows")),
         "acceptable_tol": OptionSpec(float, 1e-6, "a run stopped by a budget or stall test "
                                      "within this feasibility and projected gradient is "
                                      "'acceptable'"),
@@ -109,6 +115,7 @@ class ALSolver(Solver):
     def _outer(self, nlp: NLP, model: ALModel, x: np.ndarray, lam_g0: np.ndarray | None,
                opts: dict[str, Any], tracer: Tracer, deadline: float, omega_star: float,
                eta_star: float, verbose: bool) -> Result:
+        model.set_scaling(x, opts["scaling"])
         lam, warm_used = initial_multipliers(model, x, lam_g0, opts["warm"])
         rule = make_rule(opts["penalty"], omega_star, eta_star, float(opts["lam_max"]))
         mu, omega, eta = rule.start(float(opts["mu0"]), model.f_value(x),
@@ -163,7 +170,10 @@ class ALSolver(Solver):
             if not (math.isfinite(rn) and math.isfinite(pg)):
                 status, why = Status.ERROR, "non-finite residual or gradient"
                 break
-            if rn <= eta_star and pg <= omega_star:
+            # with row scaling the rule works on D (c - s); convergence also needs the
+            # residual of the unscaled rows (D <= 1 only loosens it, by 1 / min D at most)
+            if rn <= eta_star and pg <= omega_star and \
+                    model.residual_norm_unscaled(x) <= eta_star:
                 status = Status.CONVERGED
                 why = f"||c-s|| {rn:.1e} <= {eta_star:g}, projected gradient {pg:.1e} <= " \
                       f"{omega_star:g}"

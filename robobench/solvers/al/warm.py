@@ -42,7 +42,7 @@ def initial_multipliers(model: ALModel, x0: np.ndarray, lam_g0: np.ndarray | Non
         lg = np.asarray(lam_g0, float).reshape(-1)
         if lg.shape != (m,) or not np.all(np.isfinite(lg)):
             return np.zeros(m), "primal (lam_g0 unusable)"
-        return -lg, "primal-dual"
+        return model.model_multipliers(lg), "primal-dual"
     if mode == "lsq":
         return -lsq_multipliers(model, x0), "lsq"
     return np.zeros(m), "primal"
