@@ -116,3 +116,13 @@ def test_bad_problem_in_spec_is_bad_input(bad, tmp_path):
 
     with pytest.raises(BadInput):
         execute_plan([RunSpec("t", bad, "test-good")], Store(tmp_path))
+
+
+def test_corrupted_fragment_of_a_planned_run_is_run_again(tmp_path):
+    store = Store(tmp_path)
+    s = spec("test-good", 0)
+    execute_plan([s], store)
+    (store.runs_dir / f"{s.key}.parquet").write_bytes(b"truncated")
+    p = plan([s], store)
+    assert [t.key for t in p.todo] == [s.key]
+    assert store.problems and s.key in store.problems[0][0]

@@ -32,9 +32,9 @@ class RunPlan:
 def plan(specs: Iterable[RunSpec], store: Store, rerun: str = "none") -> RunPlan:
     """Decide what runs: stored runs are skipped unless ``rerun`` selects them."""
     specs = _dedupe(specs)
-    stored = store.runs(columns=["run_key", "status", "verified"])
-    status = dict(zip(stored["run_key"], stored["status"], strict=True))
-    verified = dict(zip(stored["run_key"], stored["verified"], strict=True))
+    stored = store.read_status(s.key for s in specs)
+    status = {k: v[0] for k, v in stored.items()}
+    verified = {k: v[1] for k, v in stored.items()}
     out = RunPlan()
     for s in specs:
         k = s.key

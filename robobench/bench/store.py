@@ -180,6 +180,23 @@ class Store:
         table = self._read(path, RUNS_SCHEMA)
         return None if table is None or table.num_rows == 0 else table.to_pylist()[0]
 
+    def read_status(self, keys: Iterable[str]) -> dict[str, tuple[str, bool]]:
+        """(status, verified) of the given keys that are stored and read back; reads only
+        their fragments (two columns each), so planning a study costs what the study is, not
+        what the store holds."""
+        out: dict[str, tuple[str, bool]] = {}
+        present = self.stored_keys()
+        for k in keys:
+            if k not in present:
+                continue
+            path = self.runs_dir / f"{k}.parquet"
+            try:
+                t = pq.read_table(path, columns=["status", "verified"]).to_pylist()[0]
+                out[k] = (str(t["status"]), bool(t["verified"]))
+            except Exception as exc:  # corrupted or partial: not a stored run
+                self.problems.append((str(path), f"{type(exc).__name__}: {exc}".splitlines()[0]))
+        return out
+
     def runs(self, columns: list[str] | None = None, heavy: bool = False):
         """All runs as a pandas DataFrame; list columns (x, lam) only with ``heavy=True``."""
         import pandas as pd
