@@ -207,6 +207,9 @@ class Store:
         schema = pa.schema([RUNS_SCHEMA.field(n) for n in names])
         tables = []
         if self.runs_dir.is_dir():
+            fast = self._read_dataset(names)
+            if fast is not None:
+                return fast.cast(schema).to_pandas()
             for path in sorted(self.runs_dir.glob("*.parquet")):
                 t = self._read(path, RUNS_SCHEMA)
                 if t is not None:
@@ -214,6 +217,17 @@ class Store:
         if not tables:
             return pd.DataFrame({n: pd.Series(dtype=object) for n in names})
         return pa.concat_tables(tables).cast(schema).to_pandas()
+
+    def _read_dataset(self, names: list[str]) -> pa.Table | None:
+        """All run fragments in one multi-threaded pyarrow scan; None if any fragment fails to
+        read, so that the caller falls back to reading file by file and reports the bad ones."""
+        import pyarrow.dataset as ds
+
+        try:
+            return ds.dataset(self.runs_dir, format="parquet", schema=RUNS_SCHEMA
+                              ).to_table(columns=names)
+        except Exception:
+            return None
 
     def valid_keys(self) -> set[str]:
         """Keys whose run fragment reads back (a corrupted fragment is not a stored run)."""
