@@ -122,7 +122,7 @@ def test_ipopt_and_slsqp_agree(pid: str) -> None:
     assert res["slsqp"] == pytest.approx(res["casadi-ipopt"], rel=1e-6)
 
 
-@pytest.mark.parametrize("pid", ["block-1d:N=3", "arm-reach:N=4"])
+@pytest.mark.parametrize("pid", ["block-1d:N=3", "cartpole-swingup:N=10", "arm-reach:N=4"])
 def test_al_agrees_with_ipopt(pid: str) -> None:
     nlp = build_problem(pid)
     r = adapter("al").solve(nlp, nlp.x0)
