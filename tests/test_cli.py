@@ -28,6 +28,9 @@ BAD_INPUTS = [
      "unknown complementarity formulation"),
     (["run", "--problem", "mpcc-toy", "--solver", "test-good", "--mpcc", "scholtes:x"],
      "eps must be a number"),
+    (["run", "--problem", "arm-ig:target=-1", "--solver", "test-good"], "out of range"),
+    (["run", "--problem", "arm-ig:robot=kuka", "--solver", "test-good"], "not in"),
+    (["run", "--problem", "block-1d:N=abc", "--solver", "test-good"], "expects int"),
     (["suite", "no-such-suite"], "unknown suite"),
     (["suite", "missing-file.toml"], "does not exist"),
     (["show", "no/such/dir"], "no results directory"),
@@ -43,6 +46,12 @@ def test_bad_input_is_one_line_and_exit_2(args, needle, tmp_path):
     assert result.exit_code == 2, result.output
     assert needle in result.output
     assert "Traceback" not in result.output
+
+
+def test_report_on_a_missing_store_is_bad_input(tmp_path):
+    result = CliRunner().invoke(main, ["report", "--results", str(tmp_path / "none"),
+                                       "--out", str(tmp_path / "rep")])
+    assert result.exit_code == 2 and "Traceback" not in result.output
 
 
 def test_did_you_mean_suggestion():
