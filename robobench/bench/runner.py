@@ -14,7 +14,7 @@ from typing import Any
 
 from robobench.bench.environment import capture
 from robobench.bench.executor import DEFAULT_MEMORY_MB, Job, run_isolated
-from robobench.bench.spec import MPCC_HOMOTOPY, RunSpec
+from robobench.bench.spec import RunSpec, transcription
 from robobench.bench.store import Store
 from robobench.problems import build_problem
 from robobench.solvers import get_solver
@@ -36,6 +36,7 @@ def plan(specs: Iterable[RunSpec], store: Store, rerun: str = "none") -> RunPlan
     status = {k: v[0] for k, v in stored.items()}
     verified = {k: v[1] for k, v in stored.items()}
     out = RunPlan()
+    availability = {name: get_solver(name).available() for name in {s.solver for s in specs}}
     for s in specs:
         k = s.key
         if k in status:
@@ -45,7 +46,7 @@ def plan(specs: Iterable[RunSpec], store: Store, rerun: str = "none") -> RunPlan
             if not again:
                 out.skipped.append(s)
                 continue
-        ok, why = get_solver(s.solver).available()
+        ok, why = availability[s.solver]
         if not ok:
             out.unavailable.append((s, why))
         out.todo.append(s)
@@ -62,7 +63,7 @@ def _dedupe(specs: Iterable[RunSpec]) -> list[RunSpec]:
 def precompile(specs: Iterable[RunSpec]) -> None:
     """Build every (problem, formulation) once in the driver, so forked workers inherit it."""
     for prob, form in sorted({(s.problem, s.formulation) for s in specs}):
-        build_problem(prob, "scholtes:1" if form == MPCC_HOMOTOPY else form)
+        build_problem(prob, transcription(form))
 
 
 def execute_plan(todo: list[RunSpec], store: Store, jobs: int = 1,

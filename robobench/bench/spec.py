@@ -19,6 +19,12 @@ STARTS = ("reference", "random", "warm")
 MPCC_HOMOTOPY = "relax-homotopy"
 
 
+def transcription(formulation: str) -> str:
+    """The formulation the NLP is compiled with: a homotopy compiles its Scholtes relaxation
+    once (eps is a parameter, moved by ``NLP.with_eps``), every other formulation is itself."""
+    return "scholtes:1" if formulation == MPCC_HOMOTOPY else formulation
+
+
 def parse_solver_string(text: str) -> tuple[str, dict[str, str]]:
     """``'al[inner=tron,warm=lsq]'`` -> ``('al', {'inner': 'tron', 'warm': 'lsq'})``."""
     text = text.strip()

@@ -64,6 +64,8 @@ TRACES_SCHEMA = pa.schema([
     ("outer", pa.int64()), ("extra", pa.string()),
 ])
 
+_STATUS_SCHEMA = pa.schema([RUNS_SCHEMA.field("status"), RUNS_SCHEMA.field("verified")])
+
 _TRACE_FIXED = {"iteration", "f", "inf_pr", "inf_du", "n_grad", "time", "mu", "outer"}
 
 
@@ -166,9 +168,9 @@ class Store:
         return {p.stem for p in self.runs_dir.glob("*.parquet")}
 
     def _read(self, path: Path, schema: pa.Schema) -> pa.Table | None:
+        """The columns of ``schema`` from one fragment, or None (reported) if it is unreadable."""
         try:
-            table = pq.read_table(path)
-            return table.select(schema.names).cast(schema)
+            return pq.read_table(path, columns=schema.names).cast(schema)
         except Exception as exc:  # corrupted, partial or foreign file: report and skip
             self.problems.append((str(path), f"{type(exc).__name__}: {exc}".splitlines()[0]))
             return None
@@ -189,12 +191,10 @@ class Store:
         for k in keys:
             if k not in present:
                 continue
-            path = self.runs_dir / f"{k}.parquet"
-            try:
-                t = pq.read_table(path, columns=["status", "verified"]).to_pylist()[0]
+            table = self._read(self.runs_dir / f"{k}.parquet", _STATUS_SCHEMA)
+            if table is not None and table.num_rows:  # unreadable: not a stored run
+                t = table.to_pylist()[0]
                 out[k] = (str(t["status"]), bool(t["verified"]))
-            except Exception as exc:  # corrupted or partial: not a stored run
-                self.problems.append((str(path), f"{type(exc).__name__}: {exc}".splitlines()[0]))
         return out
 
     def runs(self, columns: list[str] | None = None, heavy: bool = False):
@@ -211,9 +211,9 @@ class Store:
             if fast is not None:
                 return fast.cast(schema).to_pandas()
             for path in sorted(self.runs_dir.glob("*.parquet")):
-                t = self._read(path, RUNS_SCHEMA)
+                t = self._read(path, schema)
                 if t is not None:
-                    tables.append(t.select(names))
+                    tables.append(t)
         if not tables:
             return pd.DataFrame({n: pd.Series(dtype=object) for n in names})
         return pa.concat_tables(tables).cast(schema).to_pandas()
@@ -228,11 +228,6 @@ class Store:
                               ).to_table(columns=names)
         except Exception:
             return None
-
-    def valid_keys(self) -> set[str]:
-        """Keys whose run fragment reads back (a corrupted fragment is not a stored run)."""
-        df = self.runs(columns=["run_key"])
-        return set(df["run_key"])
 
     def traces(self, keys: Iterable[str] | None = None):
         import pandas as pd

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from robobench import __version__
-from robobench.bench.spec import MPCC_HOMOTOPY, RunSpec
+from robobench.bench.spec import MPCC_HOMOTOPY, RunSpec, transcription
 from robobench.kkt import verify
 from robobench.nlp import NLP, Counters
 from robobench.problems import build_problem
@@ -52,8 +52,7 @@ def solved_flag(nlp: NLP, verified: bool, f: float, mpcc_residual: float) -> boo
 
 
 def build_for(spec: RunSpec) -> NLP:
-    form = "scholtes:1" if spec.formulation == MPCC_HOMOTOPY else spec.formulation
-    nlp = build_problem(spec.problem, form)
+    nlp = build_problem(spec.problem, transcription(spec.formulation))
     if spec.disturbance:
         nlp = nlp.disturb(spec.disturbance, spec.seed)
     return nlp
