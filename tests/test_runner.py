@@ -126,3 +126,19 @@ def test_corrupted_fragment_of_a_planned_run_is_run_again(tmp_path):
     p = plan([s], store)
     assert [t.key for t in p.todo] == [s.key]
     assert store.problems and s.key in store.problems[0][0]
+
+
+def test_relax_homotopy_totals_and_one_continuing_trace():
+    from robobench.bench.worker import HOMOTOPY_EPS, execute
+
+    s = RunSpec("t", "mpcc-toy", "ipopt", {}, "relax-homotopy", "reference")
+    out = execute(s)
+    row, trace = out["row"], out["trace"]
+    assert row["solved"], row["verify_reason"]
+    stages = [r["stage"] for r in trace]
+    assert stages == sorted(stages) and set(stages) == set(range(len(HOMOTOPY_EPS)))
+    for key in ("iteration", "n_grad", "time"):
+        values = [r[key] for r in trace]
+        assert all(b >= a for a, b in zip(values, values[1:], strict=False)), key
+    assert len({r["iteration"] for r in trace}) == len(trace)  # no iteration number reused
+    assert trace[-1]["n_grad"] <= row["n_grad"]  # the trace never exceeds the total count

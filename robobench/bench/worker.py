@@ -90,20 +90,18 @@ def _solve_homotopy(solver, nlp: NLP, x0, lg0, lx0, options) -> tuple[Result, NL
     for k, eps in enumerate(HOMOTOPY_EPS):
         stage = nlp.with_eps(eps)
         res = solver.solve(stage, x, lg, lx, options)
+        # this stage's rows continue the sequence: offsets are the totals of earlier stages
+        it0 = trace[-1]["iteration"] + 1 if trace else 0
+        g0, t0 = total.n_grad, wall
+        trace += [{**row, "iteration": row.get("iteration", 0) + it0,
+                   "n_grad": row.get("n_grad", 0) + g0, "time": row.get("time", 0.0) + t0,
+                   "stage": k} for row in res.trace]
         total.add(res.counters)
         wall += res.wall_time
         cpu += res.cpu_time
         iters += res.iterations
         inner += res.inner_iterations
         cg += res.cg_iterations
-        base = trace[-1] if trace else {"n_grad": 0, "time": 0.0, "iteration": 0}
-        for row in res.trace:
-            r = dict(row)
-            r["n_grad"] = row.get("n_grad", 0) + base["n_grad"] if trace else row.get("n_grad", 0)
-            r["time"] = row.get("time", 0.0) + (base["time"] if trace else 0.0)
-            r["iteration"] = row.get("iteration", 0) + (base["iteration"] if trace else 0)
-            r["stage"] = k
-            trace.append(r)
         if res.x is None or not np.all(np.isfinite(res.x)):
             break
         x, lg, lx = res.x, res.lam_g, res.lam_x
