@@ -56,6 +56,22 @@ class InnerSolver:
         raise NotImplementedError
 
 
+def trust_region_stop(pgn: float, omega: float, it: int, max_iter: int, deadline: float,
+                      delta: float, x: np.ndarray) -> str | None:
+    """The stopping test both trust-region inner solvers apply before each iteration:
+    ``converged`` (projected gradient <= omega), ``max_inner``, ``time_limit``, or ``stalled``
+    (radius below round-off of x); None to go on."""
+    if pgn <= omega:
+        return "converged"
+    if it >= max_iter:
+        return "max_inner"
+    if time.perf_counter() > deadline:
+        return "time_limit"
+    if delta <= 1e-15 * max(1.0, float(np.abs(x).max(initial=0.0))):
+        return "stalled"
+    return None
+
+
 class _ScipyInner(InnerSolver):
     """Shared driver for scipy.optimize methods: fun returns (phi, grad phi) from the model
     (so evaluations are counted by the NLP and cached on x), and a callback stops the method

@@ -26,14 +26,18 @@ At x, with g = grad phi and B its generalized Hessian (model.py):
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from scipy.linalg.lapack import dpotrf, dpotrs
 
-from robobench.solvers.al.inner import InnerSolver, InnerStats, IterCallback
+from robobench.solvers.al.inner import (
+    InnerSolver,
+    InnerStats,
+    IterCallback,
+    trust_region_stop,
+)
 from robobench.solvers.al.model import ALModel
 
 #: dense free sets up to this size use the eigendecomposition trust-region solver (exact, hard
@@ -262,16 +266,9 @@ class ActiveSetInner(InnerSolver):
         eps10 = 10.0 * np.finfo(float).eps
         noise = 0
         while True:
-            if pgn <= omega:
-                status = "converged"
-                break
-            if it >= max_iter:
-                break
-            if time.perf_counter() > deadline:
-                status = "time_limit"
-                break
-            if self.delta <= 1e-15 * max(1.0, float(np.abs(x).max())):
-                status = "stalled"
+            stop = trust_region_stop(pgn, omega, it, max_iter, deadline, self.delta, x)
+            if stop:
+                status = stop
                 break
             it += 1
             eps = min(self.EPS0, pgn)

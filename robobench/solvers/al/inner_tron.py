@@ -37,14 +37,18 @@ which avoids slicing a sparse matrix at every face; products are ``mask * (B @ (
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from scipy.linalg.lapack import dpotrf, dpotrs
 
-from robobench.solvers.al.inner import InnerSolver, InnerStats, IterCallback
+from robobench.solvers.al.inner import (
+    InnerSolver,
+    InnerStats,
+    IterCallback,
+    trust_region_stop,
+)
 from robobench.solvers.al.model import ALModel
 
 _CONVERGED, _BOUNDARY, _NEGCURV, _MAXIT = 1, 2, 3, 4
@@ -379,17 +383,10 @@ class TronInner(InnerSolver):
         status = "max_inner"
         eps10 = 10.0 * np.finfo(float).eps
         while True:
-            if pgn <= omega:
-                status = "converged"
-                break
-            if it >= max_iter:
-                break
-            if time.perf_counter() > deadline:
-                status = "time_limit"
-                break
             delta = self.delta
-            if delta <= 1e-15 * max(1.0, _amax(x)):
-                status = "stalled"
+            stop = trust_region_stop(pgn, omega, it, max_iter, deadline, delta, x)
+            if stop:
+                status = stop
                 break
             B = model.hess(x, self.y_h if self.pd else None)
             xc = self._cauchy(x, g, B, delta)
