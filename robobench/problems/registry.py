@@ -94,11 +94,7 @@ def _load_families() -> None:
         return
     _loaded = True
     for mod in FAMILY_MODULES:
-        try:
-            importlib.import_module(mod)
-        except ModuleNotFoundError as exc:
-            if exc.name != mod:  # a family that exists but fails to import is a real bug
-                raise
+        importlib.import_module(mod)
 
 
 def problem_names() -> list[str]:

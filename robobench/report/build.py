@@ -490,11 +490,7 @@ def _load_section_modules() -> None:
     import importlib
 
     for mod in SECTION_MODULES:
-        try:
-            importlib.import_module(mod)
-        except ModuleNotFoundError as exc:
-            if exc.name != mod:  # a module that exists but fails to import is a real bug
-                raise
+        importlib.import_module(mod)
 
 
 def _clean_previous(out_dir: Path) -> None:

@@ -30,7 +30,7 @@ class Verdict:
     command: str
 
 
-def _verdict(flags: list[bool] | dict[str, bool]) -> str:
+def _verdict(flags: list[bool]) -> str:
     if not flags:
         return "no data"
     return "reproduced" if all(flags) else "refuted" if not any(flags) else "mixed"
