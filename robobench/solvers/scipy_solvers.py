@@ -75,10 +75,6 @@ class _Memo:
         return self._jd
 
 
-def _scipy_versions() -> tuple[str, str]:
-    return scipy.__version__, f"scipy {scipy.__version__}"
-
-
 class _TimeLimit:
     """Raises StopIteration from a scipy callback once the time budget is spent."""
 
@@ -93,22 +89,27 @@ class _TimeLimit:
             raise StopIteration
 
 
-class SLSQPSolver(Solver):
+class _ScipySolver(Solver):
+    """Shared by the scipy.optimize adapters: versions, and no use for given multipliers."""
+
+    accepts_duals: ClassVar[bool] = False
+
+    @classmethod
+    def versions(cls) -> tuple[str, str]:
+        return scipy.__version__, f"scipy {scipy.__version__}"
+
+
+class SLSQPSolver(_ScipySolver):
     """scipy's SLSQP (Kraft's SQP with BFGS Hessian) with exact gradients and dense Jacobians."""
 
     name: ClassVar[str] = "slsqp"
     description: ClassVar[str] = "scipy SLSQP (sequential least squares QP, BFGS Hessian)"
-    accepts_duals: ClassVar[bool] = False
     #: SLSQP's ``ftol`` (Kraft's ``acc``) bounds the predicted change of f, not stationarity:
     #: at 1e-8 its points miss robobench's 1e-6 stationarity check on the IG problems (measured:
     #: 3/5 and 0/5 verified), at 1e-12 they pass (5/5, 5/5) for a few more iterations.
     options: ClassVar[dict[str, OptionSpec]] = {
         "tol": OptionSpec(float, 1e-12, "SLSQP's ftol (acc): bound on the change of f"),
     }
-
-    @classmethod
-    def versions(cls) -> tuple[str, str]:
-        return _scipy_versions()
 
     def _solve(self, nlp: NLP, x0: np.ndarray, lam_g0: np.ndarray | None,
                lam_x0: np.ndarray | None, opts: dict[str, Any]) -> Result:
@@ -180,22 +181,17 @@ class SLSQPSolver(Solver):
                                        "time_limit_hit": limit.hit})
 
 
-class TrustConstrSolver(Solver):
+class TrustConstrSolver(_ScipySolver):
     """scipy's trust-constr (Byrd-Omojokun SQP / trust-region interior point), exact Hessians."""
 
     name: ClassVar[str] = "trust-constr"
     description: ClassVar[str] = "scipy trust-constr (trust-region SQP / interior point)"
-    accepts_duals: ClassVar[bool] = False
     options: ClassVar[dict[str, OptionSpec]] = {
         "xtol": OptionSpec(float, 1e-10, "stop when the trust radius falls below this "
                            "(scipy's xtol; ends with status acceptable)"),
         "initial_barrier_parameter": OptionSpec(float, 0.1, "initial barrier parameter of the "
                                                 "interior-point variant (scipy's default 0.1)"),
     }
-
-    @classmethod
-    def versions(cls) -> tuple[str, str]:
-        return _scipy_versions()
 
     def _solve(self, nlp: NLP, x0: np.ndarray, lam_g0: np.ndarray | None,
                lam_x0: np.ndarray | None, opts: dict[str, Any]) -> Result:
