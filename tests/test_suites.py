@@ -16,11 +16,10 @@ from robobench.solvers.base import BadInput
 def test_every_bundled_suite_loads(name):
     suite = load_suite(name)
     assert suite.specs and suite.description
-    keys = [s.key for s in suite.specs]
-    assert len(set(keys)) > 0
+    keys = {s.key for s in suite.specs}
     for s in suite.specs:
         if s.start == "warm":
-            assert s.warm_from in set(keys), "a warm start must have its reference in the suite"
+            assert s.warm_from in keys, "a warm start must have its reference in the suite"
 
 
 def test_thesis_includes_the_chapter_suites():
