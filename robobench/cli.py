@@ -32,7 +32,7 @@ def guarded(fn: Callable[..., Any]) -> Callable[..., Any]:
 
     @wraps(fn)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
-        from robobench.solvers.base import BadInput
+        from robobench.errors import BadInput
 
         try:
             return fn(*args, **kwargs)
@@ -309,7 +309,7 @@ def show(results: str) -> None:
     from pathlib import Path
 
     from robobench.bench.store import Store
-    from robobench.solvers.base import BadInput
+    from robobench.errors import BadInput
 
     if not Path(results).is_dir():
         raise BadInput(f"no results directory {results!r}")

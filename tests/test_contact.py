@@ -16,6 +16,7 @@ import pinocchio as pin
 import pytest
 from scipy.optimize import nnls
 
+from robobench.errors import BadInput
 from robobench.kkt import verify
 from robobench.nlp import NLP, finite_difference_check
 from robobench.problems.contact import (
@@ -26,7 +27,6 @@ from robobench.problems.contact import (
 )
 from robobench.problems.registry import build_problem, parse_problem_id
 from robobench.problems.robots import load_robot
-from robobench.solvers.base import BadInput
 
 VARIANTS = ["quadruped-ig-mpcc", "quadruped-ig-mpcc:support=3", "quadruped-ig-mpcc:noslip=1",
             "quadruped-ig-mpcc:support=3,noslip=1"]

@@ -17,11 +17,11 @@ import pandas as pd
 import pytest
 
 from robobench.bench.store import Store, run_key
+from robobench.errors import BadInput
 from robobench.report import build as B
 from robobench.report import build_report, register_section
 from robobench.report import profiles as P
 from robobench.report import tables as T
-from robobench.solvers.base import BadInput
 
 INF = math.inf
 

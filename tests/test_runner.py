@@ -112,7 +112,7 @@ def test_warm_start_reads_the_reference_solution_from_the_store(tmp_path):
 
 @pytest.mark.parametrize("bad", ["no-such-problem", "rosenbrock-box:foo=1"])
 def test_bad_problem_in_spec_is_bad_input(bad, tmp_path):
-    from robobench.solvers.base import BadInput
+    from robobench.errors import BadInput
 
     with pytest.raises(BadInput):
         execute_plan([RunSpec("t", bad, "test-good")], Store(tmp_path))

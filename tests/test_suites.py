@@ -9,7 +9,7 @@ from robobench.bench.runner import execute_plan
 from robobench.bench.spec import RunSpec
 from robobench.bench.store import Store
 from robobench.bench.suite import expand_group, filter_specs, load_suite, suite_names
-from robobench.solvers.base import BadInput
+from robobench.errors import BadInput
 
 
 @pytest.mark.parametrize("name", suite_names())

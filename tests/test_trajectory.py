@@ -6,13 +6,13 @@ import casadi as ca
 import numpy as np
 import pytest
 
+from robobench.errors import BadInput
 from robobench.kkt import verify
 from robobench.nlp import NLP, finite_difference_check
 from robobench.problems.collocation import layout_of
 from robobench.problems.registry import build_problem, get_problem_spec, problem_names
 from robobench.problems.trajectory import trajectory_from_solution
 from robobench.solvers import get_solver
-from robobench.solvers.base import BadInput
 
 PROBLEMS = ("block-1d", "cartpole-swingup", "arm-reach", "arm-two-walls", "arm-pick-place")
 #: Kelly's branch of the swing-up in the continuous limit (Hermite-Simpson, N = 200: 58.80767)

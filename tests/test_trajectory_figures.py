@@ -16,13 +16,13 @@ import pytest
 from robobench.bench.runner import execute_plan
 from robobench.bench.spec import RunSpec
 from robobench.bench.store import Store
+from robobench.errors import BadInput
 from robobench.problems.registry import parse_problem_id
 from robobench.report import build_report
 from robobench.report import profiles as P
 from robobench.report import trajectories as TJ
 from robobench.report.build import ReportContext
 from robobench.report.runplot import plot_run, resolve_key
-from robobench.solvers.base import BadInput
 
 #: (study, problem, solver, formulation, start, seed): one run of each kind of picture
 SPECS = [

@@ -13,7 +13,7 @@ from collections.abc import Iterator
 from typing import Any
 
 from robobench.bench.executor import Job, run_isolated
-from robobench.solvers.base import BadInput
+from robobench.errors import BadInput
 
 
 def _run_one(job: Job, memory_mb: int) -> dict[str, Any]:

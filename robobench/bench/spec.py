@@ -13,7 +13,7 @@ from dataclasses import asdict, dataclass, field
 from typing import Any
 
 from robobench.bench.store import run_key
-from robobench.solvers.base import BadInput
+from robobench.errors import BadInput
 
 STARTS = ("reference", "random", "warm")
 MPCC_HOMOTOPY = "relax-homotopy"

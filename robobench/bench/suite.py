@@ -29,10 +29,10 @@ import numpy as np
 import tomllib
 
 from robobench.bench.spec import MPCC_HOMOTOPY, STARTS, RunSpec, parse_solver_string
+from robobench.errors import BadInput, did_you_mean
 from robobench.nlp import parse_formulation
 from robobench.problems import parse_problem_id
 from robobench.solvers import get_solver
-from robobench.solvers.base import BadInput, did_you_mean
 
 TOP_KEYS = {"description", "timeout", "include", "group"}
 GROUP_KEYS = {"kind", "problems", "solvers", "start", "seeds", "formulations", "options",

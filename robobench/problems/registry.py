@@ -15,8 +15,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+from robobench.errors import BadInput, did_you_mean
 from robobench.nlp import NLP, ProblemDef, compile_nlp
-from robobench.solvers.base import BadInput, did_you_mean
 
 #: modules that register problems when imported
 FAMILY_MODULES = (

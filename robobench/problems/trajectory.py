@@ -31,6 +31,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from robobench.errors import BadInput
 from robobench.nlp import INF, NLP, ProblemDef
 from robobench.problems.collocation import (
     OCP,
@@ -43,7 +44,6 @@ from robobench.problems.collocation import (
     transcribe,
 )
 from robobench.problems.registry import ParamSpec, parse_problem_id, register_problem
-from robobench.solvers.base import BadInput
 
 # ---------------------------------------------------------------------------- constants
 #: cart-pole data (Kelly 2017, section 6 and his MATLAB demo)

@@ -27,11 +27,11 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from robobench.bench.store import Store
+from robobench.errors import BadInput
 from robobench.report import figures as F
 from robobench.report import html as H
 from robobench.report import profiles as P
 from robobench.report import tables as T
-from robobench.solvers.base import BadInput
 
 #: a section renders the context into an HTML fragment; None or "" means "no data"
 SectionFn = Callable[["ReportContext"], "str | None"]

@@ -24,8 +24,8 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from robobench.bench.store import Store
+from robobench.errors import BadInput
 from robobench.report import figures as F
-from robobench.solvers.base import BadInput
 
 #: a key prefix shorter than this is refused: it would match by accident as the store grows
 MIN_PREFIX = 6

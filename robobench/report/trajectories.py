@@ -87,7 +87,7 @@ def definition(problem_id: str) -> ProblemDef:
 def _definition_or_none(problem_id: str) -> ProblemDef | None:
     """definition(), or None for an id the registry no longer accepts (a store outlives
     renamed problems and parameters; one such id must not cost the whole section)."""
-    from robobench.solvers.base import BadInput
+    from robobench.errors import BadInput
 
     try:
         return definition(problem_id)

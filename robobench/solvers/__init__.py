@@ -6,7 +6,8 @@ from __future__ import annotations
 import importlib
 import os
 
-from robobench.solvers.base import BadInput, Result, Solver, Status, did_you_mean
+from robobench.errors import BadInput, did_you_mean
+from robobench.solvers.base import Result, Solver, Status
 
 #: name -> "module:Class"; modules are imported on first use
 _REGISTRY: dict[str, str] = {

@@ -7,7 +7,6 @@ the backend's own code and text are kept in ``message`` and ``solver_specific``.
 
 from __future__ import annotations
 
-import difflib
 import enum
 import time
 from collections.abc import Callable, Mapping
@@ -16,6 +15,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from robobench.errors import BadInput, did_you_mean
 from robobench.nlp import NLP
 
 
@@ -28,15 +28,6 @@ class Status(str, enum.Enum):
     INFEASIBLE = "infeasible"
     TIME_LIMIT = "time_limit"
     ERROR = "error"
-
-
-class BadInput(ValueError):
-    """A user-facing input error: the CLI prints its message on one line and exits with 2."""
-
-
-def did_you_mean(word: str, choices: list[str] | tuple[str, ...] | Any) -> str:
-    close = difflib.get_close_matches(word, list(choices), n=1, cutoff=0.5)
-    return f" (did you mean {close[0]!r}?)" if close else ""
 
 
 @dataclass(frozen=True)
