@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -50,25 +51,36 @@ DEFAULT_EPS = {"scholtes": 1e-8, "lin-fukushima": 1e-4, "fischer-burmeister": 0.
 # --------------------------------------------------------------------------------------------
 @dataclass
 class Counters:
-    """Evaluation counts of one solve: a plain record, bumped by the evaluators only."""
+    """Evaluation counts of one solve: a plain record, bumped by the evaluators only.
+
+    ``eval_time`` is the wall time spent inside the counted evaluators (seconds): the share of
+    a solve that is the problem's own work, against which a solver's linear algebra and
+    bookkeeping are measured (the "evaluation floor" of the scaling study).
+    """
 
     n_f: int = 0
     n_grad: int = 0
     n_g: int = 0
     n_jac: int = 0
     n_hess: int = 0
+    eval_time: float = 0.0
 
     def reset(self) -> None:
         self.n_f = self.n_grad = self.n_g = self.n_jac = self.n_hess = 0
+        self.eval_time = 0.0
 
     def as_dict(self) -> dict[str, int]:
         return dataclasses.asdict(self)
 
-    def add(self, other: dict[str, int] | Counters) -> None:
-        """Accumulate another record (used by homotopies that chain several solves)."""
+    def add(self, other: dict[str, float] | Counters) -> None:
+        """Accumulate another record (used by homotopies that chain several solves); a NaN
+        eval_time (a plugin that does not time its evaluations) makes the total NaN."""
         d = other.as_dict() if isinstance(other, Counters) else other
         for k, v in d.items():
-            setattr(self, k, getattr(self, k) + int(v))
+            if k == "eval_time":
+                self.eval_time += float(v)
+            else:
+                setattr(self, k, getattr(self, k) + int(v))
 
 
 # --------------------------------------------------------------------------------------------
@@ -339,21 +351,37 @@ class NLP:
 
     # ---------------------------------------------------------------- counted evaluators
     def f(self, x: np.ndarray) -> float:
-        self.counters.n_f += 1
-        return float(self._f(x, self.p)[0][0])
+        t0 = time.perf_counter()
+        out = float(self._f(x, self.p)[0][0])
+        c = self.counters
+        c.n_f += 1
+        c.eval_time += time.perf_counter() - t0
+        return out
 
     def grad(self, x: np.ndarray) -> np.ndarray:
-        self.counters.n_grad += 1
-        return self._grad(x, self.p)[0].copy()
+        t0 = time.perf_counter()
+        out = self._grad(x, self.p)[0].copy()
+        c = self.counters
+        c.n_grad += 1
+        c.eval_time += time.perf_counter() - t0
+        return out
 
     def g(self, x: np.ndarray) -> np.ndarray:
-        self.counters.n_g += 1
-        return self._g(x, self.p)[0].copy()
+        t0 = time.perf_counter()
+        out = self._g(x, self.p)[0].copy()
+        c = self.counters
+        c.n_g += 1
+        c.eval_time += time.perf_counter() - t0
+        return out
 
     def jac_values(self, x: np.ndarray) -> np.ndarray:
         """Nonzeros of the constraint Jacobian, at (jac_rows, jac_cols)."""
-        self.counters.n_jac += 1
-        return self._jac(x, self.p)[0].copy()
+        t0 = time.perf_counter()
+        out = self._jac(x, self.p)[0].copy()
+        c = self.counters
+        c.n_jac += 1
+        c.eval_time += time.perf_counter() - t0
+        return out
 
     def jac(self, x: np.ndarray) -> sp.csr_matrix:
         """Constraint Jacobian as scipy.sparse CSR (m x n), fixed pattern."""
@@ -362,9 +390,13 @@ class NLP:
 
     def hess_values(self, x: np.ndarray, lam_g: np.ndarray, sigma: float = 1.0) -> np.ndarray:
         """Nonzeros of the lower triangle of sigma*H_f + sum lam_i H_gi (hess_rows, hess_cols)."""
-        self.counters.n_hess += 1
+        t0 = time.perf_counter()
         lam = np.zeros(self.m) if lam_g is None else lam_g
-        return self._hess(x, self.p, np.array([sigma]), lam)[0].copy()
+        out = self._hess(x, self.p, np.array([sigma]), lam)[0].copy()
+        c = self.counters
+        c.n_hess += 1
+        c.eval_time += time.perf_counter() - t0
+        return out
 
     def hess_lag(self, x: np.ndarray, lam_g: np.ndarray, sigma: float = 1.0,
                  lower: bool = False) -> sp.csr_matrix:

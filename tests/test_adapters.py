@@ -142,13 +142,15 @@ def test_fixed_variable_multiplier(name: str) -> None:
 def test_counters_plausible(name: str) -> None:
     nlp, res = _solve(name, "hs071")
     c = res.counters
-    assert set(c) == {"n_f", "n_grad", "n_g", "n_jac", "n_hess"}
+    assert set(c) == {"n_f", "n_grad", "n_g", "n_jac", "n_hess", "eval_time"}
+    assert 0.0 < c["eval_time"] < res.wall_time  # evaluations are part of the solve, not all of it
     assert c["n_f"] >= 1 and c["n_grad"] >= 1 and c["n_g"] >= 1 and c["n_jac"] >= 1
     if res.counting == "nlp-counters":
         assert c == nlp.counters.as_dict()
     else:
         assert name.startswith("casadi-") and res.counting == "plugin-stats"
-        assert nlp.counters.as_dict() == {k: 0 for k in c}  # plugins never touch our counters
+        # plugins never touch our counters
+        assert nlp.counters.as_dict() == {**{k: 0 for k in c}, "eval_time": 0.0}
         assert res.solver_specific["plugin_stats"]
     if name in ("ipopt", "casadi-ipopt", "casadi-sqpmethod", "casadi-uno", "casadi-fatrop",
                 "slsqp"):
@@ -162,7 +164,8 @@ def test_ipopt_and_casadi_ipopt_count_alike() -> None:
     _, a = _solve("ipopt", "hs071")
     _, b = _solve("casadi-ipopt", "hs071")
     assert a.iterations == b.iterations
-    assert a.counters == b.counters
+    assert {k: v for k, v in a.counters.items() if k != "eval_time"} == \
+        {k: v for k, v in b.counters.items() if k != "eval_time"}
 
 
 @pytest.mark.parametrize("name", ADAPTERS)

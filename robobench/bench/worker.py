@@ -179,9 +179,21 @@ def result_fields(res: Result) -> dict[str, Any]:
         "inner_iterations": res.inner_iterations, "cg_iterations": res.cg_iterations,
         "n_f": c.get("n_f", 0), "n_grad": c.get("n_grad", 0), "n_g": c.get("n_g", 0),
         "n_jac": c.get("n_jac", 0), "n_hess": c.get("n_hess", 0), "counting": res.counting,
+        "eval_time": float(c.get("eval_time", math.nan)),
+        "solver_specific": _json_or_empty(res.solver_specific),
         "wall_time": res.wall_time, "cpu_time": res.cpu_time,
         "solver_version": res.solver_version, "library_version": res.library_version,
     }
+
+
+def _json_or_empty(d: dict[str, Any]) -> str:
+    """The solver-specific record as JSON (values that are not JSON become strings)."""
+    import json
+
+    try:
+        return json.dumps(d or {}, sort_keys=True, default=str)[:20000]
+    except (TypeError, ValueError):
+        return "{}"
 
 
 def _short_tb(exc: BaseException) -> str:

@@ -325,7 +325,11 @@ class CasadiSolver(Solver):
             err = err or f"stats() failed after the solve: {_short(exc)}"
 
         raw = {k: int(v) for k, v in stats.items() if k.startswith("n_call_")}
-        counters = self.counters(stats)
+        counters: dict[str, float] = dict(self.counters(stats))
+        # wall time in the plugin's NLP functions (t_wall_nlp_f, t_wall_nlp_grad_f, ...): the
+        # evaluation share of the solve, as nlp.Counters.eval_time measures it for the others
+        t_eval = [float(v) for k, v in stats.items() if k.startswith("t_wall_nlp_")]
+        counters["eval_time"] = sum(t_eval) if t_eval else float("nan")
         time_hit = bool(rec is not None and rec.hit)
         rows = rec.rows if rec is not None else []
         specific: dict[str, Any] = {
