@@ -21,7 +21,7 @@ from robobench.solvers import BadInput, Status, get_solver
 from robobench.solvers.al.inner_active import trs_dense, trs_more_sorensen, trs_sparse
 from robobench.solvers.al.model import ALModel
 
-INNER = ["tron", "active-set", "lbfgsb", "slsqp"]
+INNER = ["newton", "tron", "active-set", "lbfgsb", "slsqp"]
 OK = (Status.CONVERGED, Status.ACCEPTABLE)
 
 
@@ -200,7 +200,11 @@ def test_default_multiplier_signs_and_counting() -> None:
     c = res.counters
     assert c["n_grad"] == c["n_jac"] and c["n_f"] == c["n_g"] and c["n_hess"] <= c["n_grad"]
     assert res.iterations >= 1 and res.inner_iterations >= res.iterations - 1
-    assert res.cg_iterations >= 0 and res.solver == "al"
+    # the default inner solver factorizes (no CG): at least one factorization per inner
+    # iteration, no CG iteration, and every step is counted in the trace
+    assert res.cg_iterations == 0 and res.solver == "al"
+    assert res.solver_specific["inner"] == "newton"
+    assert res.solver_specific["factorizations"] >= res.inner_iterations
     # trace: one row per inner iteration plus the start, cumulative counters
     rows = res.trace
     assert len(rows) == res.inner_iterations + 1
@@ -215,13 +219,14 @@ def test_default_multiplier_signs_and_counting() -> None:
 def test_tron_preconditioners(precond: str) -> None:
     for pid in ("hs071", "arm-ig"):
         nlp = build_problem(pid)
-        res, ver = solve(nlp, nlp.x0, precond=precond, direct=False)
+        res, ver = solve(nlp, nlp.x0, inner="tron", precond=precond, direct=False)
         assert_verified(res, ver)
         assert res.cg_iterations > 0
 
 
-@pytest.mark.parametrize("inner,precond", [("tron", "none"), ("tron", "diag"),
-                                           ("tron", "ichol"), ("active-set", "none")])
+@pytest.mark.parametrize("inner,precond", [("newton", "none"), ("tron", "none"),
+                                           ("tron", "diag"), ("tron", "ichol"),
+                                           ("active-set", "none")])
 def test_sparse_code_path(inner: str, precond: str, monkeypatch: pytest.MonkeyPatch) -> None:
     """Force the scipy.sparse model (CSR Jacobian/Hessian, spilu, SuperLU inertia) that the
     larger problems use, on small ones with known solutions."""
@@ -307,7 +312,7 @@ def test_budgets_and_infeasibility() -> None:
 def test_bad_options() -> None:
     nlp = build_problem("eq-qp")
     with pytest.raises(BadInput):
-        get_solver("al")().solve(nlp, nlp.x0, options={"inner": "newton"})
+        get_solver("al")().solve(nlp, nlp.x0, options={"inner": "gauss-newton"})
     with pytest.raises(BadInput):
         get_solver("al")().solve(nlp, nlp.x0, options={"inners": "tron"})
 
@@ -454,3 +459,67 @@ def test_trust_region_subproblem_solvers(seed: int) -> None:
     assert q(ds) == pytest.approx(q(d), abs=1e-6)
     assert q(dm) == pytest.approx(q(d), abs=1e-6)
     assert np.linalg.norm(ds) <= delta * (1 + 1e-8) and np.linalg.norm(dm) <= delta * (1 + 1e-8)
+
+
+# ------------------------------------------------------------------------------ newton inner
+def _sparse_model_point(pid: str, mu: float, seed: int = 0) -> tuple[NLP, ALModel, np.ndarray]:
+    nlp = build_problem(pid)
+    model = ALModel(nlp, dense=False)
+    rng = np.random.default_rng(seed)
+    x = model.project(nlp.x0 + 0.01 * rng.standard_normal(nlp.n))
+    model.set_multipliers(rng.standard_normal(nlp.m), mu)
+    return nlp, model, x
+
+
+@pytest.mark.parametrize("mu", [10.0, 1e6])
+def test_augmented_system_inertia_and_step(mu: float) -> None:
+    """The quasi-definite augmented system (augmented.py) gives the inertia of the reduced
+    Newton matrix H_FF + mu J_AF'J_AF and its step, checked against a dense eigen/solve."""
+    from robobench.solvers.al.augmented import AugmentedSystem
+
+    nlp, model, x = _sparse_model_point("cartpole-swingup:N=10", mu)
+    g = model.grad(x)
+    free = np.ones(nlp.n, bool)
+    free[:7] = False
+    aug = AugmentedSystem(nlp.n, nlp.m, nlp.hess_rows, nlp.hess_cols, nlp.jac_rows,
+                          nlp.jac_cols)
+    hv, jv, active = model.kkt_values(x)
+    idx = np.flatnonzero(free)
+    B = model.hess(x).toarray()[np.ix_(idx, idx)]
+    lmin = float(np.linalg.eigvalsh(B)[0])
+    assert lmin < 0  # random multipliers: indefinite
+    K = aug.matrix(hv, jv, free, active, mu, 1e-9)
+    assert not aug.factorize(K)  # wrong inertia is detected
+    shift = -lmin + 1.0
+    K = aug.matrix(hv, jv, free, active, mu, shift)
+    assert aug.factorize(K)
+    rhs = np.concatenate([np.where(free, -g, 0.0), np.zeros(nlp.m)])
+    d = aug.solve(K, rhs)[:nlp.n]
+    ref = np.linalg.solve(B + shift * np.eye(idx.size), -g[idx])
+    np.testing.assert_allclose(d[idx], ref, rtol=1e-7, atol=1e-9 * np.abs(ref).max())
+    assert np.all(d[~free] == 0.0)
+
+
+def test_newton_inner_sparse_run_is_quiet_and_factorizes(capfd: pytest.CaptureFixture) -> None:
+    """A sparse contact instance with the default inner solver: verified, one numeric
+    factorization (or a few, with inertia corrections) per inner iteration, and nothing on
+    the process's stderr (SuperLU/BLAS used to print "illegal value" lines there)."""
+    nlp = build_problem("arm-two-walls:N=6,friction=noslip")
+    assert not ALModel(nlp).dense
+    res, ver = solve(nlp, nlp.x0)
+    assert_verified(res, ver)
+    ss = res.solver_specific
+    assert res.inner_iterations <= ss["factorizations"] <= 3 * res.inner_iterations
+    assert res.inner_iterations < 80
+    out, err = capfd.readouterr()
+    assert "illegal value" not in err and err.strip() == "", err[-500:]
+
+
+def test_cartpole_swingup_n25_defaults() -> None:
+    """Kelly's cart-pole at N = 25 from the reference start with the default options: the
+    row the issue-11 study started from (TRON hit max_iter after 33 969 gradients)."""
+    nlp = build_problem("cartpole-swingup:N=25")
+    res, ver = solve(nlp, nlp.x0, max_time=60)
+    assert_verified(res, ver)
+    assert 50 < res.f < 60
+    assert res.counters["n_grad"] < 2000

@@ -29,7 +29,7 @@ from robobench.solvers.al.model import ALModel
 #: called after every inner iteration with the current x and its projected-gradient norm
 IterCallback = Callable[[np.ndarray, float], None]
 
-INNER_SOLVERS = ("tron", "active-set", "lbfgsb", "slsqp")
+INNER_SOLVERS = ("newton", "tron", "active-set", "lbfgsb", "slsqp")
 
 
 @dataclass
@@ -149,6 +149,10 @@ class SlsqpInner(_ScipyInner):
 def make_inner(name: str, model: ALModel, precond: str = "none",
                direct: bool = True, hessian: str = "pd") -> InnerSolver:
     """The inner solver called ``name`` (one of :data:`INNER_SOLVERS`)."""
+    if name == "newton":
+        from robobench.solvers.al.inner_newton import NewtonInner
+
+        return NewtonInner(model, hessian=hessian)
     if name == "tron":
         from robobench.solvers.al.inner_tron import TronInner
 

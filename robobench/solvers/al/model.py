@@ -50,13 +50,13 @@ DENSE_MAX_N = 150
 class _Point:
     """NLP evaluations at one x, plus the (lam, mu)-dependent quantities derived from them."""
 
-    __slots__ = ("x", "key", "f", "c", "gf", "J", "ver", "s", "r", "phi", "gver", "y", "grad",
-                 "hver", "H", "hy")
+    __slots__ = ("x", "key", "f", "c", "gf", "J", "jv", "ver", "s", "r", "phi", "gver", "y",
+                 "grad", "hver", "H", "hy")
 
     def __init__(self, x: np.ndarray, f: float, c: np.ndarray):
         self.x, self.f, self.c = x, f, c
         self.key = x.tobytes()
-        self.gf = self.J = None
+        self.gf = self.J = self.jv = None
         self.ver = self.gver = self.hver = -1
         self.s = self.r = self.y = self.grad = self.H = self.hy = None
         self.phi = 0.0
@@ -162,6 +162,7 @@ class ALModel:
                 jv = nlp.jac_values(x)
                 if self._scaled:
                     jv = jv * self._jd
+                p.jv = jv
                 if self.dense:
                     J = np.zeros(self.m * self.n)
                     J[self._jflat] = jv
@@ -245,6 +246,22 @@ class ALModel:
         p.H, p.hver, p.hy = H, self._ver, ykey
         return H
 
+    def kkt_values(self, x: np.ndarray, y: np.ndarray | None = None
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(Hessian-of-the-Lagrangian values at multipliers ``y``, Jacobian values, active
+        rows) at x, in the NLP's triplet patterns (scaled rows): what the sparse augmented
+        system (augmented.py) is assembled from, without forming ``mu J_A'J_A``.
+        ``y=None`` is the primal estimate ``lam - mu r(x)``. One nlp.hess_values call."""
+        p = self._with_gradient(x)
+        if not self.m:
+            return self.nlp.hess_values(x, np.zeros(0), 1.0), np.zeros(0), np.zeros(0, bool)
+        lam_g = -(p.y if y is None else y) * self.dg
+        return self.nlp.hess_values(x, lam_g, 1.0), p.jv, self.active_rows(p)
+
+    def jac_times(self, x: np.ndarray, d: np.ndarray) -> np.ndarray:
+        """J(x) d for the (scaled) rows, from the cached Jacobian."""
+        return self._with_gradient(x).J @ d
+
     def reduction(self, x: np.ndarray, xt: np.ndarray) -> float:
         """``phi(x) - phi(xt)``, summed term by term (``f - f_t - lam'(r - r_t) + mu/2
         (r - r_t)'(r + r_t)``) so that the cancellation of the large penalty terms at large
@@ -276,6 +293,10 @@ class ALModel:
     def active_rows(self, p: _Point) -> np.ndarray:
         """Rows whose slack is at a bound (the magic step clipped): they carry curvature."""
         return (p.s <= self.lbg) | (p.s >= self.ubg)
+
+    def active_rows_at(self, x: np.ndarray) -> np.ndarray:
+        """:meth:`active_rows` at x (its gradient point)."""
+        return self.active_rows(self._with_gradient(x))
 
     def project(self, v: np.ndarray) -> np.ndarray:
         return np.minimum(np.maximum(v, self.lbx), self.ubx)
@@ -348,6 +369,7 @@ class ALModel:
         self.dg, self._jd, self._scaled = d, d[self._jr], True
         self.lbg, self.ubg = self.nlp.lbg * d, self.nlp.ubg * d
         p.c = p.c * d
+        p.jv = p.jv * self._jd
         if self.dense:
             p.J = p.J * d[:, None]
         else:

@@ -55,7 +55,7 @@ class ALSolver(Solver):
                    "inner solver (TRON by default), LANCELOT / Nocedal-Wright outer loop")
     accepts_duals = True
     options = {
-        "inner": OptionSpec(str, "tron", "inner bound-constrained solver", INNER_SOLVERS),
+        "inner": OptionSpec(str, "newton", "inner bound-constrained solver", INNER_SOLVERS),
         "penalty": OptionSpec(str, "nw", "penalty/multiplier rule: nw = Nocedal-Wright Alg. "
                               "17.4 (LANCELOT), algencan = Birgin-Martinez", PENALTY_RULES),
         "warm": OptionSpec(str, "auto", "initial multipliers: primal (0), primal-dual "
@@ -232,5 +232,6 @@ class ALSolver(Solver):
                              "penalty_increases": int(increases),
                              "inner_status_last": inner_status,
                              "direct_steps": int(getattr(inner, "direct_steps", 0)),
+                             "factorizations": int(getattr(inner, "factorizations", 0)),
                              "feas_final": float(rn), "pg_final": float(pg)},
         )

@@ -1,0 +1,108 @@
+"""The Newton system of the AL subproblem as a sparse quasi-definite augmented system.
+
+Newton's step on the face of ``phi`` (model.py) solves ``(H_FF + delta I + mu J_AF'J_AF) d_F =
+-g_F``, with ``H`` the Hessian of the Lagrangian at a multiplier estimate, ``J_A`` the rows whose
+slack is at a bound and ``F`` the free variables. Forming ``mu J'J`` squares the conditioning
+and fills the matrix in; the equivalent augmented system::
+
+    [ H_FF + delta I    J_AF'   ] [ d_F ]   [ -g_F ]
+    [ J_AF            -1/mu I   ] [ v   ] = [   0  ]          (v = mu J_AF d_F)
+
+is sparse and *quasi-definite* when ``H_FF + delta I`` is positive definite, so that an
+``LDL'`` factorization without pivoting exists for every symmetric ordering (Vanderbei 1995)
+and its pivots give the inertia (Sylvester): ``n`` positive and ``m`` negative pivots iff the
+reduced matrix ``H_FF + delta I + mu J_AF'J_AF`` is positive definite (Gould 1985). This is the
+system interior-point codes factorize, with the same inertia correction (Wächter & Biegler
+2006, section 3.1): ``delta`` is raised until the inertia is right.
+
+The pattern is fixed for the whole solve: a fixed variable keeps its row and column with zero
+values and a unit diagonal, an inactive row keeps its Jacobian entries as zeros and a diagonal
+of -1. The fill-reducing ordering (AMD) and the elimination tree are therefore computed once
+(qdldl's symbolic factorization), and each inner iteration, and each trial ``delta``, costs one
+numeric factorization (``qdldl.Solver.update``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import qdldl
+import scipy.sparse as sp
+
+
+class AugmentedSystem:
+    """Fixed-pattern upper triangle of ``K(delta)`` (module docstring) and its LDL' factor."""
+
+    def __init__(self, n: int, m: int, hess_rows: np.ndarray, hess_cols: np.ndarray,
+                 jac_rows: np.ndarray, jac_cols: np.ndarray):
+        self.n, self.m = n, m
+        size = n + m
+        self._hr, self._hc = hess_rows, hess_cols
+        self._jr, self._jc = jac_rows, jac_cols
+        ar_n, ar_m = np.arange(n), np.arange(m)
+        # upper triangle (row <= col): the Hessian's lower triangle transposed, both
+        # diagonals, and J' in the upper right block
+        rows = np.concatenate([np.minimum(hess_rows, hess_cols), ar_n, jac_cols, n + ar_m])
+        cols = np.concatenate([np.maximum(hess_rows, hess_cols), ar_n, n + jac_rows, n + ar_m])
+        key = cols.astype(np.int64) * size + rows  # CSC order: by column, then row
+        uniq, self._slot = np.unique(key, return_inverse=True)
+        self._nnz = uniq.size
+        self._indices = (uniq % size).astype(np.int32)
+        self._indptr = np.searchsorted(uniq // size, np.arange(size + 1)).astype(np.int32)
+        self._size = size
+        self._nh = hess_rows.size
+        self._solver: qdldl.Solver | None = None
+        #: numeric factorizations done (inertia corrections included)
+        self.factorizations = 0
+
+    def matrix(self, hv: np.ndarray, jv: np.ndarray, free: np.ndarray, active: np.ndarray,
+               mu: float, delta: float) -> sp.csc_matrix:
+        """``K(delta)`` (upper triangle, CSC, explicit zeros kept) for Hessian values ``hv``,
+        Jacobian values ``jv``, free variables ``free`` and active rows ``active``."""
+        ff = free.astype(float)
+        hvals = hv * (ff[self._hr] * ff[self._hc])
+        dx = np.where(free, delta, 1.0)
+        jvals = jv * (ff[self._jc] * active[self._jr])
+        dy = np.where(active, -1.0 / mu, -1.0)
+        vals = np.concatenate([hvals, dx, jvals, dy])
+        data = np.bincount(self._slot, weights=vals, minlength=self._nnz)
+        return sp.csc_matrix((data, self._indices, self._indptr),
+                             shape=(self._size, self._size))
+
+    def factorize(self, K: sp.csc_matrix) -> bool:
+        """LDL' of K; True iff it exists with the inertia (n, m, 0) of a quasi-definite
+        matrix whose (1,1) block is positive definite."""
+        self.factorizations += 1
+        try:
+            if self._solver is None:
+                self._solver = qdldl.Solver(K, upper=True)
+            else:
+                self._solver.update(K, upper=True)
+        except (RuntimeError, ValueError):  # a zero pivot
+            self._solver = None
+            return False
+        d = self._solver.factors()[1]
+        if not np.all(np.isfinite(d)):
+            return False
+        return int(np.count_nonzero(d > 0)) == self.n and \
+            int(np.count_nonzero(d < 0)) == self.m
+
+    def solve(self, K: sp.csc_matrix, rhs: np.ndarray, shift: np.ndarray | None = None,
+              refine: int = 2) -> np.ndarray:
+        """``(K - diag(shift))^-1 rhs`` from the factorization of K, by iterative refinement
+        on ``K - diag(shift)``. ``shift`` is the tiny regularization that keeps the LDL'
+        without pivoting away from exact zero pivots (a free variable without curvature of
+        its own, ordered before its constraints); refinement removes its effect, and it
+        also recovers the digits that the ``-1/mu`` block costs at large mu."""
+        assert self._solver is not None
+        z = self._solver.solve(rhs)
+        for _ in range(refine):
+            res = rhs - _sym_matvec(K, z)
+            if shift is not None:
+                res += shift * z
+            z = z + self._solver.solve(res)
+        return z
+
+
+def _sym_matvec(K_upper: sp.csc_matrix, z: np.ndarray) -> np.ndarray:
+    """K z for the symmetric K stored as its upper triangle."""
+    return K_upper @ z + K_upper.T @ z - K_upper.diagonal() * z

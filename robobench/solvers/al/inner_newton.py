@@ -1,0 +1,235 @@
+"""``newton``: projected Newton with inertia-corrected factorizations and a projected search.
+
+Bertsekas' projected Newton method ("Projected Newton methods for optimization problems with
+simple constraints", SIAM J. Control Optim. 20, 1982) on ``min phi(x)`` over the box, with the
+Newton system of each iteration solved exactly:
+
+1. *epsilon-active set*: a variable within ``eps = min(EPS0, ||x - P(x - g)||_inf)`` of a bound
+   whose gradient pushes it out of the box is *binding* and moves by ``-g`` (clipped onto the
+   bound); the others are free.
+2. *Newton step on the free variables*: ``(B_FF + delta I) d_F = -g_F`` with ``B`` the
+   generalized Hessian of phi, whose curvature term uses the primal-dual multiplier estimate
+   (``hessian=pd``, model.py ``linearized_multipliers``) or the primal one. For sparse models
+   the system is the quasi-definite augmented system of augmented.py, factorized by LDL' on a
+   pattern fixed for the whole solve (one symbolic analysis, AMD ordering); for dense models
+   (``n <= DENSE_MAX_N``) a LAPACK Cholesky of the reduced matrix. ``delta`` is the inertia
+   correction of interior-point codes (Wächter & Biegler 2006, section 3.1): 0 when the
+   matrix is positive definite, else the smallest of ``delta_last/3, x8, ...`` that makes it
+   so, remembered between iterations. No trust region: the step is exact, and the conditioning
+   of ``mu J'J`` never enters (the augmented system carries ``-1/mu`` instead).
+3. *Projected Armijo search* along ``P(x + a d)``, ``a = 1, 1/2, ...``, on phi (its decrease
+   summed term by term, model.py ``reduction``). When phi's decrease is at round-off level the
+   step is judged by the projected gradient (Conn, Gould & Toint 2000, section 17.4).
+"""
+
+from __future__ import annotations
+
+import time
+from functools import partial
+
+import numpy as np
+from scipy.linalg.lapack import dpotrf, dpotrs
+
+from robobench.solvers.al.augmented import AugmentedSystem
+from robobench.solvers.al.inner import InnerSolver, InnerStats, IterCallback
+from robobench.solvers.al.model import ALModel
+
+
+class NewtonInner(InnerSolver):
+    """Projected Newton, exact regularized steps, projected Armijo search (module docstring)."""
+
+    name = "newton"
+    #: largest epsilon of the epsilon-active set
+    EPS0 = 1e-3
+    #: Armijo constant, backtracking factor and cap of the projected search
+    ARMIJO, BACKTRACK, MAX_LS = 1e-4, 0.5, 30
+    #: inertia correction (Wächter & Biegler 2006, section 3.1): first trial, growth factors
+    #: (first time / later), decrease of the remembered value, and the cap
+    DELTA0, KAPPA_FIRST, KAPPA, KAPPA_DOWN, DELTA_MAX = 1e-4, 100.0, 8.0, 1.0 / 3.0, 1e40
+    #: regularization of the "unregularized" factorization (augmented.py ``solve``)
+    DELTA_TINY = 1e-9
+    #: consecutive round-off-level iterations without progress before the solve stalls
+    MAX_NOISE = 5
+
+    def __init__(self, model: ALModel, hessian: str = "pd"):
+        super().__init__(model)
+        self.pd = hessian == "pd"
+        self.y_h: np.ndarray | None = None
+        self.delta_last = 0.0
+        self.factorizations = 0
+        self.regularized = 0
+        self.soc_steps = 0
+        self._solve = None
+        self._l, self._u = model.lbx, model.ubx
+        self._aug: AugmentedSystem | None = None
+        if not model.dense and model.m:
+            nlp = model.nlp
+            self._aug = AugmentedSystem(model.n, model.m, nlp.hess_rows, nlp.hess_cols,
+                                        nlp.jac_rows, nlp.jac_cols)
+
+    # ---------------------------------------------------------------- Newton step
+    def _deltas(self):
+        """Trial regularizations: none (``DELTA_TINY``, removed by iterative refinement),
+        then the inertia-correction sequence."""
+        yield 0.0
+        delta = max(self.DELTA0, self.KAPPA_DOWN * self.delta_last) if self.delta_last else \
+            self.DELTA0
+        kappa = self.KAPPA if self.delta_last else self.KAPPA_FIRST
+        while delta <= self.DELTA_MAX:
+            yield delta
+            delta *= kappa
+
+    def _step(self, x: np.ndarray, g: np.ndarray, free: np.ndarray) -> np.ndarray | None:
+        """Regularized Newton step on the free variables (zero elsewhere), or None. Keeps the
+        factorization in ``self._solve`` for the second-order correction."""
+        y = self.y_h if self.pd else None
+        model = self.model
+        self._solve = None
+        if self._aug is not None:
+            hv, jv, active = model.kkt_values(x, y)
+            for delta in self._deltas():
+                K = self._aug.matrix(hv, jv, free, active, model.mu, delta or self.DELTA_TINY)
+                self.factorizations += 1
+                if self._aug.factorize(K):
+                    self._remember(delta)
+                    shift = None if delta else \
+                        np.concatenate([free * self.DELTA_TINY, np.zeros(model.m)])
+                    self._solve = partial(self._sparse_solve, K, shift, free, active)
+                    return self._solve(-g, np.zeros(model.m))
+            return None
+        idx = np.flatnonzero(free)
+        if idx.size == 0:
+            return np.zeros(model.n)
+        B = model.hess(x, y)
+        Bf = B[np.ix_(idx, idx)] if isinstance(B, np.ndarray) else B[idx][:, idx].toarray()
+        for delta in self._deltas():
+            self.factorizations += 1
+            L, info = dpotrf(Bf + delta * np.eye(idx.size), lower=1, clean=0)
+            if info == 0:
+                self._solve = partial(self._dense_solve, L, idx, x)
+                d = self._solve(-g, np.zeros(model.m))
+                if np.all(np.isfinite(d)):
+                    self._remember(delta)
+                    return d
+        self._solve = None
+        return None
+
+    def _sparse_solve(self, K: object, shift: np.ndarray | None, free: np.ndarray,
+                      active: np.ndarray, bx: np.ndarray, bc: np.ndarray) -> np.ndarray:
+        """Step for the right-hand side ``(bx, bc)`` of the augmented system."""
+        assert self._aug is not None
+        rhs = np.concatenate([np.where(free, bx, 0.0), bc * active])
+        return self._aug.solve(K, rhs, shift)[:self.model.n] * free
+
+    def _dense_solve(self, L: np.ndarray, idx: np.ndarray, x: np.ndarray, bx: np.ndarray,
+                     bc: np.ndarray) -> np.ndarray:
+        """The same for the dense reduced matrix: ``B_FF d = bx + mu J_A' bc``."""
+        model = self.model
+        b = bx
+        if model.m and np.any(bc):
+            J = model.derivatives(x)[1]
+            act = model.active_rows_at(x)
+            b = bx + model.mu * (J.T @ (bc * act))
+        out = np.zeros(model.n)
+        out[idx] = dpotrs(L, b[idx], lower=1)[0]
+        return out
+
+    def _soc(self, x: np.ndarray, xt: np.ndarray) -> np.ndarray | None:
+        """Second-order correction (as in SQP and interior-point codes, e.g. Wächter &
+        Biegler 2006, section 2.4): the step that removes the constraints' nonlinear part
+        ``c(x+s) - c(x) - J s`` from the full step ``s``, from the same factorization. Without
+        it a large penalty cuts every step along the curved constraint manifold to a length
+        of about ``mu^-1/2`` (the Maratos effect of the quadratic penalty)."""
+        if self._solve is None or not self.model.m:
+            return None
+        model = self.model
+        s = xt - x
+        nonlin = model.constraint_values(xt) - model.constraint_values(x) - model.jac_times(x, s)
+        return self._solve(np.zeros(model.n), -nonlin)
+
+    def _remember(self, delta: float) -> None:
+        if delta > 0:
+            self.regularized += 1
+        self.delta_last = delta
+
+    # ---------------------------------------------------------------- search
+    def _search(self, x: np.ndarray, g: np.ndarray, d: np.ndarray, phi: float, pgn: float,
+                soc: bool = True) -> tuple[np.ndarray | None, bool]:
+        """Projected Armijo search along P(x + a d): (accepted point or None, round-off)."""
+        model = self.model
+        l, u = self._l, self._u
+        tiny = 10.0 * np.finfo(float).eps * max(1.0, abs(phi))
+        a = 1.0
+        for k in range(self.MAX_LS):
+            xt = np.minimum(np.maximum(x + a * d, l), u)
+            s = xt - x
+            gs = float(g @ s)
+            if gs < 0.0:
+                ared = model.reduction(x, xt)
+                if ared >= -self.ARMIJO * gs and ared > 0:
+                    return xt, False
+                if k == 0 and soc:
+                    d2 = self._soc(x, xt)
+                    if d2 is not None:
+                        xs = np.minimum(np.maximum(xt + d2, l), u)
+                        ared = model.reduction(x, xs)
+                        if ared >= -self.ARMIJO * gs and ared > 0:
+                            self.soc_steps += 1
+                            return xs, False
+                if -gs <= tiny and abs(ared) <= tiny:
+                    # round-off level: accept a step that reduces the projected gradient
+                    pgt = float(np.abs(model.pg_vector(xt, model.grad(xt))).max())
+                    return (xt if pgt < pgn else None), True
+            elif not np.any(s):
+                return None, False
+            a *= self.BACKTRACK
+        return None, False
+
+    # ---------------------------------------------------------------- driver
+    def solve(self, x: np.ndarray, omega: float, max_iter: int, deadline: float,
+              on_iter: IterCallback) -> tuple[np.ndarray, InnerStats]:
+        model = self.model
+        l, u = self._l, self._u
+        phi, g = model.obj_grad(x)
+        pgn = _amax(model.pg_vector(x, g))
+        it = noise = 0
+        status = "max_inner"
+        while True:
+            if pgn <= omega:
+                status = "converged"
+                break
+            if it >= max_iter:
+                break
+            if time.perf_counter() > deadline:
+                status = "time_limit"
+                break
+            it += 1
+            eps = min(self.EPS0, pgn)
+            binding = ((x - l <= eps) & (g > 0)) | ((u - x <= eps) & (g < 0))
+            d = self._step(x, g, ~binding)
+            if d is None:
+                d = -g  # no factorization: a projected gradient step
+            d[binding] = -g[binding]
+            xt, roundoff = self._search(x, g, d, phi, pgn)
+            if xt is None and d is not None:
+                xt, roundoff = self._search(x, g, -g, phi, pgn, False)  # steepest descent fallback
+            if xt is None:
+                on_iter(x, pgn)
+                status = "stalled"
+                break
+            if self.pd:
+                self.y_h = model.linearized_multipliers(x, xt - x)
+            pg_old = pgn
+            x = xt
+            phi, g = model.obj_grad(x)
+            pgn = _amax(model.pg_vector(x, g))
+            noise = noise + 1 if roundoff and pgn > 0.9 * pg_old else 0
+            on_iter(x, pgn)
+            if noise >= self.MAX_NOISE and pgn > omega:
+                status = "stalled"
+                break
+        return x, InnerStats(status, it, 0, pgn)
+
+
+def _amax(v: np.ndarray) -> float:
+    return float(np.abs(v).max()) if v.size else 0.0
