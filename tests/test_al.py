@@ -270,10 +270,13 @@ def test_warm_starts() -> None:
     fallback = al.solve(nlp, cold.x, options={"warm": "primal-dual"})
     assert fallback.solver_specific["warm"] == "primal (no lam_g0 given)"
     # a disturbed cost: warm starts with multipliers need fewer gradients than primal ones
+    # (measured with TRON, docs/al.md section 5; newton's runs take 8-9 gradients whatever
+    # the start)
     other = nlp.disturb(0.01, seed=1)
     runs = {}
     for warm, lam in (("primal", None), ("primal-dual", cold.lam_g), ("lsq", None)):
-        res = al.solve(other, cold.x, lam_g0=lam, options={"warm": warm, "mu0": 1e3})
+        res = al.solve(other, cold.x, lam_g0=lam,
+                       options={"warm": warm, "mu0": 1e3, "inner": "tron"})
         assert res.solver_specific["warm"] == warm
         assert_verified(res, verify(other, res.x, res.lam_g, res.lam_x))
         runs[warm] = res.counters["n_grad"]

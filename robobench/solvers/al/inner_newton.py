@@ -54,6 +54,7 @@ class NewtonInner(InnerSolver):
     def __init__(self, model: ALModel, hessian: str = "pd"):
         super().__init__(model)
         self.pd = hessian == "pd"
+        self.gn = hessian == "gn"
         self.y_h: np.ndarray | None = None
         self.delta_last = 0.0
         self.factorizations = 0
@@ -82,8 +83,8 @@ class NewtonInner(InnerSolver):
     def _step(self, x: np.ndarray, g: np.ndarray, free: np.ndarray) -> np.ndarray | None:
         """Regularized Newton step on the free variables (zero elsewhere), or None. Keeps the
         factorization in ``self._solve`` for the second-order correction."""
-        y = self.y_h if self.pd else None
         model = self.model
+        y = self.y_h if self.pd else (model.lam if self.gn else None)
         self._solve = None
         if self._aug is not None:
             hv, jv, active = model.kkt_values(x, y)

@@ -50,10 +50,15 @@ class PenaltyRule:
     #: penalty growth factor (Nocedal & Wright's and ALGENCAN's 10)
     GROWTH = 10.0
 
-    def __init__(self, omega_star: float, eta_star: float, lam_max: float = 1e20):
+    def __init__(self, omega_star: float, eta_star: float, lam_max: float = 1e20,
+                 omega0: float = 0.0, omega_factor: float = 0.0):
         self.omega_star = omega_star
         self.eta_star = eta_star
         self.lam_max = lam_max
+        #: subproblem tolerance after a start or a penalty increase, and its reduction
+        #: after a multiplier update; 0 = the rule's own (nw: 1/mu and 1/mu)
+        self.omega0 = omega0
+        self.omega_factor = omega_factor
         self.mu = self.omega = self.eta = math.nan
 
     def start(self, mu0: float, f0: float, infeas0: float) -> tuple[float, float, float]:
@@ -73,11 +78,14 @@ class NocedalWright(PenaltyRule):
     """Nocedal & Wright Algorithm 17.4 / LANCELOT (module docstring)."""
 
     name = "nw"
+    #: the initial penalty of Nocedal & Wright and LANCELOT (the solver's defaults for the
+    #: newton inner solver differ: solver.py ``NEWTON_SCHEDULE``)
     DEFAULT_MU0 = 10.0
 
     def start(self, mu0: float, f0: float, infeas0: float) -> tuple[float, float, float]:
         self.mu = mu0 if mu0 > 0 else self.DEFAULT_MU0
-        self.omega = max(1.0 / self.mu, self.omega_star)
+        self.mu_start = self.mu
+        self.omega = max(self._omega_restart(), self.omega_star)
         self.eta = max(self.mu ** -0.1, self.eta_star)
         return self.mu, self.omega, self.eta
 
@@ -85,14 +93,21 @@ class NocedalWright(PenaltyRule):
         if rnorm <= self.eta:
             lam = self._clip(lam_first_order)
             self.eta = max(self.eta / self.mu ** 0.9, self.eta_star)
-            self.omega = max(self.omega / self.mu, self.omega_star)
+            factor = self.omega_factor or 1.0 / self.mu
+            self.omega = max(self.omega * factor, self.omega_star)
             increased = False
         else:
             self.mu *= self.GROWTH
             self.eta = max(self.mu ** -0.1, self.eta_star)
-            self.omega = max(1.0 / self.mu, self.omega_star)
+            self.omega = max(self._omega_restart(), self.omega_star)
             increased = True
         return Update(lam, self.mu, self.omega, self.eta, increased)
+
+    def _omega_restart(self) -> float:
+        """omega after a start or a penalty increase: ``omega0 mu0 / mu`` (Nocedal & Wright:
+        ``omega0 = 1/mu0``, i.e. ``1/mu``), so that a larger penalty asks for a more accurate
+        subproblem and an increase never leaves the inner solver nothing to do."""
+        return (self.omega0 or 1.0 / self.mu_start) * self.mu_start / self.mu
 
 
 class Algencan(PenaltyRule):
@@ -128,9 +143,10 @@ class Algencan(PenaltyRule):
         return Update(lam, self.mu, self.omega, self.eta, increased)
 
 
-def make_rule(name: str, omega_star: float, eta_star: float, lam_max: float) -> PenaltyRule:
+def make_rule(name: str, omega_star: float, eta_star: float, lam_max: float,
+              omega0: float = 0.0, omega_factor: float = 0.0) -> PenaltyRule:
     if name == "nw":
-        return NocedalWright(omega_star, eta_star, lam_max)
+        return NocedalWright(omega_star, eta_star, lam_max, omega0, omega_factor)
     if name == "algencan":
         return Algencan(omega_star, eta_star, lam_max)
     raise ValueError(f"unknown penalty rule {name!r}")

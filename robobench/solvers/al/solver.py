@@ -42,6 +42,10 @@ from robobench.solvers.base import OptionSpec, Result, Solver, Status, Tracer
 
 #: consecutive outer iterations at the final tolerances without convergence before giving up
 FINAL_STALL = 20
+#: the nw schedule used with inner=newton when mu0, omega0, omega_factor are 0 (auto): a
+#: large initial penalty and loose subproblems (docs/al.md section 2 gives the evidence);
+#: the other inner solvers keep Nocedal & Wright's (10, 1/mu0, 1/mu)
+NEWTON_SCHEDULE = {"mu0": 1e4, "omega0": 1.0, "omega_factor": 0.1}
 #: consecutive stalled inner solves at the final tolerances before giving up (an inner solver
 #: that cannot reduce the projected gradient further, e.g. L-BFGS-B's line search at round-off)
 FINAL_INNER_STALL = 3
@@ -61,8 +65,15 @@ class ALSolver(Solver):
         "warm": OptionSpec(str, "auto", "initial multipliers: primal (0), primal-dual "
                            "(lam_g0), lsq (least-squares fit); auto = primal-dual if lam_g0 "
                            "is given, else primal", WARM_MODES),
-        "mu0": OptionSpec(float, 0.0, "initial penalty; 0 = the rule's own: 10 for nw, "
+        "mu0": OptionSpec(float, 0.0, "initial penalty; 0 = auto: nw 1e4 with newton, "
+                          "10 with the other inner solvers; "
                           "Birgin-Martinez's formula for algencan"),
+        "omega0": OptionSpec(float, 0.0, "nw: subproblem tolerance at the start, scaled by "
+                             "mu0/mu after a penalty increase; 0 = auto: 1 for newton, else "
+                             "1/mu0 (Nocedal & Wright)"),
+        "omega_factor": OptionSpec(float, 0.0, "nw: reduction of the subproblem tolerance "
+                                   "after a multiplier update; 0 = auto: 0.1 for newton, else "
+                                   "1/mu (Nocedal & Wright)"),
         "mu_max": OptionSpec(float, 1e10, "penalty beyond which the problem is declared "
                              "infeasible"),
         "feas_tol": OptionSpec(float, 0.0, "final feasibility tolerance eta* on "
@@ -74,9 +85,12 @@ class ALSolver(Solver):
                              "Cholesky, or SuperLU with its inertia for sparse models) when "
                              "the face Hessian is positive definite and the step is inside "
                              "the trust region, instead of iterating CG to it"),
-        "hessian": OptionSpec(str, "pd", "tron's curvature term: pd = Hessian of the "
+        "hessian": OptionSpec(str, "auto", "curvature term: auto = gn for newton, pd for "
+                              "tron; pd = Hessian of the "
                               "Lagrangian at the primal-dual (linearized) multiplier estimate, "
-                              "primal = exact generalized Hessian of the AL", ("pd", "primal")),
+                              "primal = exact generalized Hessian of the AL, gn = Gauss-Newton on "
+                              "the penalty (curvature at the outer multipliers lam; newton "
+                              "only)", ("auto", "pd", "primal", "gn")),
         "scaling": OptionSpec(str, "rows", "constraint row scaling from the Jacobian at the "
                               "start: rows = divide each row by max(1, ||J_i||_inf)",
                               ("none", "rows")),
@@ -117,13 +131,20 @@ class ALSolver(Solver):
                eta_star: float, verbose: bool) -> Result:
         model.set_scaling(x, opts["scaling"])
         lam, warm_used = initial_multipliers(model, x, lam_g0, opts["warm"])
-        rule = make_rule(opts["penalty"], omega_star, eta_star, float(opts["lam_max"]))
-        mu, omega, eta = rule.start(float(opts["mu0"]), model.f_value(x),
+        sched = {k: float(opts[k]) for k in NEWTON_SCHEDULE}
+        if opts["inner"] == "newton" and opts["penalty"] == "nw":
+            sched = {k: v or NEWTON_SCHEDULE[k] for k, v in sched.items()}
+        rule = make_rule(opts["penalty"], omega_star, eta_star, float(opts["lam_max"]),
+                         sched["omega0"], sched["omega_factor"])
+        mu, omega, eta = rule.start(sched["mu0"], model.f_value(x),
                                     model.infeasibility_at(x))
         if model.m == 0:  # nothing is penalised: one inner solve to the final tolerance
             omega = rule.omega = omega_star
+        hessian = opts["hessian"]
+        if hessian == "auto":
+            hessian = "gn" if opts["inner"] == "newton" else "pd"
         inner = make_inner(opts["inner"], model, precond=opts["precond"],
-                           direct=opts["direct"], hessian=opts["hessian"])
+                           direct=opts["direct"], hessian=hessian)
         max_inner = int(opts["max_inner"])
         mu_max = float(opts["mu_max"])
         stall_limit = int(opts["stall_increases"])
