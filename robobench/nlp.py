@@ -255,16 +255,25 @@ class NLP:
             raise ValueError("comp_G and comp_H must have the same length")
         n_comp = G.numel()
         self.comp_row_start = m0
+        #: where each side of pair k lives: ("x", j) for a plain variable (bound lbx_j = 0),
+        #: ("g", i) for a row G_k >= 0; and the rows of the transcription (product rows of
+        #: product-eq/-ineq). Used by solvers that treat the pairs (al's end game).
+        self.comp_sides: tuple[list[tuple[str, int]], list[tuple[str, int]]] = ([], [])
+        self.comp_form_rows: list[int] = []
         if n_comp:
-            for side in (G, H):
+            for side, where in zip((G, H), self.comp_sides, strict=True):
                 for k in range(n_comp):
                     j = _plain_variable_index(side[k], x)
                     if j is not None:
                         lbx[j] = max(lbx[j], 0.0)
+                        where.append(("x", j))
                     else:
+                        where.append(("g", m0 + sum(r.numel() for r in rows[1:])))
                         rows.append(side[k])
                         lbg.append(0.0)
                         ubg.append(INF)
+            first = sum(r.numel() for r in rows)
+            self.comp_form_rows = list(range(first, first + n_comp))
             prod = G * H
             if form_name == "product-eq":
                 rows.append(prod)

@@ -34,6 +34,7 @@ import scipy
 
 import robobench
 from robobench.nlp import NLP
+from robobench.solvers.al import complementarity as comp
 from robobench.solvers.al.inner import INNER_SOLVERS, make_inner
 from robobench.solvers.al.model import ALModel
 from robobench.solvers.al.penalty import PENALTY_RULES, make_rule
@@ -46,6 +47,10 @@ FINAL_STALL = 20
 #: large initial penalty and loose subproblems (docs/al.md section 2 gives the evidence);
 #: the other inner solvers keep Nocedal & Wright's (10, 1/mu0, 1/mu)
 NEWTON_SCHEDULE = {"mu0": 1e4, "omega0": 1.0, "omega_factor": 0.1}
+#: ... except on problems with complementarity pairs, whose degenerate rows a large first
+#: penalty pins to the branch nearest the start (docs/al.md section 2: MacMPEC 32/35 solved
+#: with 1e4, 34/35 with 10)
+NEWTON_MU0_COMP = 10.0
 #: consecutive stalled inner solves at the final tolerances before giving up (an inner solver
 #: that cannot reduce the projected gradient further, e.g. L-BFGS-B's line search at round-off)
 FINAL_INNER_STALL = 3
@@ -65,8 +70,9 @@ class ALSolver(Solver):
         "warm": OptionSpec(str, "auto", "initial multipliers: primal (0), primal-dual "
                            "(lam_g0), lsq (least-squares fit); auto = primal-dual if lam_g0 "
                            "is given, else primal", WARM_MODES),
-        "mu0": OptionSpec(float, 0.0, "initial penalty; 0 = auto: nw 1e4 with newton, "
-                          "10 with the other inner solvers; "
+        "mu0": OptionSpec(float, 0.0, "initial penalty; 0 = auto: nw with newton 1e4 "
+                          "(10 on problems with complementarity pairs), 10 with the other "
+                          "inner solvers; "
                           "Birgin-Martinez's formula for algencan"),
         "omega0": OptionSpec(float, 0.0, "nw: subproblem tolerance at the start, scaled by "
                              "mu0/mu after a penalty increase; 0 = auto: 1 for newton, else "
@@ -94,6 +100,10 @@ class ALSolver(Solver):
         "scaling": OptionSpec(str, "rows", "constraint row scaling from the Jacobian at the "
                               "start: rows = divide each row by max(1, ||J_i||_inf)",
                               ("none", "rows")),
+        "comp_polish": OptionSpec(bool, True, "complementarity end game (product "
+                                  "transcriptions): solve the tightened problem of the "
+                                  "identified branch from the AL's point "
+                                  "(complementarity.py)"),
         "acceptable_tol": OptionSpec(float, 1e-6, "a run stopped by a budget or stall test "
                                      "within this feasibility and projected gradient is "
                                      "'acceptable'"),
@@ -119,12 +129,85 @@ class ALSolver(Solver):
         x = model.project(np.asarray(x0, float))
         with np.errstate(over="ignore", invalid="ignore"):
             try:
-                return self._outer(nlp, model, x, lam_g0, opts, tracer, deadline,
-                                   omega_star, eta_star, verbose)
+                res = self._outer(nlp, model, x, lam_g0, opts, tracer, deadline,
+                                  omega_star, eta_star, verbose)
+                if opts["comp_polish"] and comp.applies(nlp) and res.status not in (
+                        Status.ERROR, Status.TIME_LIMIT):
+                    res = self._polish(nlp, model, res, opts, tracer, deadline, omega_star,
+                                       eta_star, verbose)
+                return res
             except (FloatingPointError, np.linalg.LinAlgError, ValueError,
                     ZeroDivisionError) as exc:
                 return Result(Status.ERROR, f"{type(exc).__name__}: {exc}", x,
                               trace=tracer.rows)
+
+    def _polish(self, nlp: NLP, model: ALModel, res: Result, opts: dict[str, Any],
+                tracer: Tracer, deadline: float, omega_star: float, eta_star: float,
+                verbose: bool) -> Result:
+        """Complementarity end game (complementarity.py): the tightened problem of the
+        branch identified at ``res.x``, solved by the same outer loop from there; its
+        solution replaces ``res`` only when it converged with ``min(G, H) = 0``."""
+        G, H = comp.side_values(nlp, model, res.x)
+        before = comp.comp_residual(G, H)
+        if before <= eta_star:
+            return res
+        branch = comp.identify(G, H)
+        popts = {**opts, "scaling": "none", "warm": "primal-dual"}
+        with comp.Tightened(nlp, model, branch):
+            pol = self._outer(nlp, model, model.project(res.x), res.lam_g, popts, tracer,
+                              deadline, omega_star, eta_star, verbose)
+        for i, row in enumerate(tracer.rows):  # one numbering over both runs
+            row["iteration"] = i
+        after = comp.comp_residual(*comp.side_values(nlp, model, pol.x))
+        info = {"comp_residual_before": before, "comp_residual_after": after,
+                "polish_status": pol.status.value, "polish_iterations": pol.iterations,
+                "biactive": int(np.count_nonzero(branch.fix_G & branch.fix_H))}
+        total = {"iterations": res.iterations + pol.iterations,
+                 "inner_iterations": res.inner_iterations + pol.inner_iterations,
+                 "cg_iterations": res.cg_iterations + pol.cg_iterations}
+        stationary = pol.status == Status.CONVERGED and comp.strongly_stationary(
+            nlp, branch, pol.lam_g, pol.lam_x, float(opts["acceptable_tol"]))
+        info["strongly_stationary"] = bool(stationary)
+        if pol.status == Status.CONVERGED and not stationary:
+            near = self._path_point(nlp, model, branch, pol.x, res, float(opts["acceptable_tol"]))
+            if near is not None:
+                info["path_t"] = comp.PATH_T
+                return Result(**{**res.__dict__, **total, **near, "trace": tracer.rows,
+                                 "solver_specific": {**res.solver_specific, "polish": info}})
+        if not stationary or not after <= eta_star:
+            res.solver_specific["polish"] = info
+            return Result(**{**res.__dict__, **total, "trace": tracer.rows})
+        lam_g, lam_x = comp.original_multipliers(nlp, branch, pol.lam_g, pol.lam_x)
+        return Result(**{**pol.__dict__, **total, "lam_g": lam_g, "lam_x": lam_x,
+                         "trace": tracer.rows,
+                         "message": f"{pol.message} (complementarity end game: "
+                                    f"min(G, H) {before:.1e} -> {after:.1e})",
+                         "solver_specific": {**pol.solver_specific, "polish": info}})
+
+    @staticmethod
+    def _path_point(nlp: NLP, model: ALModel, branch: comp.Branch, x_lim: np.ndarray,
+                    res: Result, tol: float) -> dict[str, Any] | None:
+        """complementarity.path_point, kept only if the product transcription's KKT
+        residuals there (one counted gradient and Jacobian) are within ``tol``."""
+        got = comp.path_point(nlp, branch, x_lim, res.x, res.lam_g)
+        if got is None:
+            return None
+        x, lam_g, _ = got
+        x = model.project(x)
+        gf, J, _ = model.derivatives(x)
+        g = model.constraint_values(x) / model.dg
+        viol = np.maximum(nlp.lbg - g, g - nlp.ubg).max(initial=0.0)
+        r = gf + (J.T @ (lam_g / model.dg) if nlp.m else 0.0)
+        lam_x = model.pg_vector(x, r) - r  # the part the box absorbs, as in nlp_multipliers
+        stat = float(np.abs(r + lam_x).max(initial=0.0))
+        if not (viol <= tol and stat <= tol):
+            return None
+        return {"x": x, "lam_g": lam_g, "lam_x": lam_x, "f": model.f_value(x),
+                "status": Status.ACCEPTABLE,
+                "message": f"acceptable: the limit of the AL path is only B-stationary (no "
+                           f"KKT multipliers of the product rows); returned its point at "
+                           f"min(G, H) ~ {comp.PATH_T:g}: ||g viol|| {viol:.1e}, "
+                           f"stationarity {stat:.1e}"}
 
     def _outer(self, nlp: NLP, model: ALModel, x: np.ndarray, lam_g0: np.ndarray | None,
                opts: dict[str, Any], tracer: Tracer, deadline: float, omega_star: float,
@@ -133,7 +216,9 @@ class ALSolver(Solver):
         lam, warm_used = initial_multipliers(model, x, lam_g0, opts["warm"])
         sched = {k: float(opts[k]) for k in NEWTON_SCHEDULE}
         if opts["inner"] == "newton" and opts["penalty"] == "nw":
-            sched = {k: v or NEWTON_SCHEDULE[k] for k, v in sched.items()}
+            auto = {**NEWTON_SCHEDULE, "mu0": NEWTON_MU0_COMP} if nlp.meta.n_comp else \
+                NEWTON_SCHEDULE
+            sched = {k: v or auto[k] for k, v in sched.items()}
         rule = make_rule(opts["penalty"], omega_star, eta_star, float(opts["lam_max"]),
                          sched["omega0"], sched["omega_factor"])
         mu, omega, eta = rule.start(sched["mu0"], model.f_value(x),
