@@ -29,6 +29,10 @@ import qdldl
 import scipy.sparse as sp
 
 
+#: iterative refinement stops once the residual is below this fraction of the right-hand side
+REFINE_TOL = 1e-12
+
+
 class AugmentedSystem:
     """Fixed-pattern upper triangle of ``K(delta)`` (module docstring) and its LDL' factor."""
 
@@ -39,17 +43,36 @@ class AugmentedSystem:
         self._hr, self._hc = hess_rows, hess_cols
         self._jr, self._jc = jac_rows, jac_cols
         ar_n, ar_m = np.arange(n), np.arange(m)
-        # upper triangle (row <= col): the Hessian's lower triangle transposed, both
-        # diagonals, and J' in the upper right block
-        rows = np.concatenate([np.minimum(hess_rows, hess_cols), ar_n, jac_cols, n + ar_m])
-        cols = np.concatenate([np.maximum(hess_rows, hess_cols), ar_n, n + jac_rows, n + ar_m])
+        # upper triangle (row <= col): the Hessian's lower triangle transposed, J' in the
+        # upper right block, and both diagonals; a diagonal entry that the Hessian already
+        # has is not repeated (its shift is added in place), so every entry has one source
+        hdiag = np.zeros(n, bool)
+        hdiag[hess_rows[hess_rows == hess_cols]] = True
+        self._xdiag_new = np.flatnonzero(~hdiag)
+        rows = np.concatenate([np.minimum(hess_rows, hess_cols), jac_cols,
+                               self._xdiag_new, n + ar_m])
+        cols = np.concatenate([np.maximum(hess_rows, hess_cols), n + jac_rows,
+                               self._xdiag_new, n + ar_m])
         key = cols.astype(np.int64) * size + rows  # CSC order: by column, then row
-        uniq, self._slot = np.unique(key, return_inverse=True)
-        self._nnz = uniq.size
-        self._indices = (uniq % size).astype(np.int32)
-        self._indptr = np.searchsorted(uniq // size, np.arange(size + 1)).astype(np.int32)
+        order = np.argsort(key, kind="stable")
+        skey = key[order]
+        if np.any(skey[1:] == skey[:-1]):
+            raise ValueError("duplicate entries in the Hessian or Jacobian pattern")
+        self._order = order
+        self._indices = (skey % size).astype(np.int32)
+        self._indptr = np.searchsorted(skey // size, np.arange(size + 1)).astype(np.int32)
+        # positions of the x diagonal in the CSC data (for the shift)
+        inv = np.empty_like(order)
+        inv[order] = np.arange(order.size)
+        nh, nj = hess_rows.size, jac_rows.size
+        diag_src = np.empty(n, np.int64)
+        hd = np.flatnonzero(hess_rows == hess_cols)
+        diag_src[hess_rows[hd]] = hd
+        diag_src[self._xdiag_new] = nh + nj + np.arange(self._xdiag_new.size)
+        self._xdiag_pos = inv[diag_src]
+        self._diag_pos = np.concatenate([self._xdiag_pos, inv[nh + nj + self._xdiag_new.size
+                                                              + np.arange(m)]])
         self._size = size
-        self._nh = hess_rows.size
         self._solver: qdldl.Solver | None = None
         #: numeric factorizations done (inertia corrections included)
         self.factorizations = 0
@@ -58,13 +81,20 @@ class AugmentedSystem:
                mu: float, delta: float) -> sp.csc_matrix:
         """``K(delta)`` (upper triangle, CSC, explicit zeros kept) for Hessian values ``hv``,
         Jacobian values ``jv``, free variables ``free`` and active rows ``active``."""
-        ff = free.astype(float)
-        hvals = hv * (ff[self._hr] * ff[self._hc])
-        dx = np.where(free, delta, 1.0)
-        jvals = jv * (ff[self._jc] * active[self._jr])
-        dy = np.where(active, -1.0 / mu, -1.0)
-        vals = np.concatenate([hvals, dx, jvals, dy])
-        data = np.bincount(self._slot, weights=vals, minlength=self._nnz)
+        all_free = bool(free.all())
+        if not all_free:
+            ff = free.astype(float)
+            hv = hv * (ff[self._hr] * ff[self._hc])
+            jv = jv * ff[self._jc]
+        if not active.all():
+            jv = jv * active[self._jr]
+        vals = np.concatenate([hv, jv, np.zeros(self._xdiag_new.size),
+                               np.where(active, -1.0 / mu, -1.0)])
+        data = vals[self._order]
+        shift = np.full(self.n, delta) if all_free else np.where(free, delta, 0.0)
+        data[self._xdiag_pos] += shift
+        if not all_free:  # a fixed variable's row and column: zeros and a unit diagonal
+            data[self._xdiag_pos[~free]] = 1.0
         return sp.csc_matrix((data, self._indices, self._indptr),
                              shape=(self._size, self._size))
 
@@ -95,14 +125,21 @@ class AugmentedSystem:
         also recovers the digits that the ``-1/mu`` block costs at large mu."""
         assert self._solver is not None
         z = self._solver.solve(rhs)
+        diag = K.data[self._diag_pos]
+        scale = float(np.abs(rhs).max(initial=0.0))
         for _ in range(refine):
-            res = rhs - _sym_matvec(K, z)
+            res = rhs - _sym_matvec(K, diag, z)
             if shift is not None:
                 res += shift * z
+            if not float(np.abs(res).max(initial=0.0)) > REFINE_TOL * scale:
+                break
             z = z + self._solver.solve(res)
         return z
 
 
-def _sym_matvec(K_upper: sp.csc_matrix, z: np.ndarray) -> np.ndarray:
-    """K z for the symmetric K stored as its upper triangle."""
-    return K_upper @ z + K_upper.T @ z - K_upper.diagonal() * z
+def _sym_matvec(K_upper: sp.csc_matrix, diag: np.ndarray, z: np.ndarray) -> np.ndarray:
+    """K z for the symmetric K stored as its upper triangle with diagonal ``diag`` (K' z
+    through the CSR view of the same arrays, without a transpose copy)."""
+    n = K_upper.shape[0]
+    upper_t = sp.csr_matrix((K_upper.data, K_upper.indices, K_upper.indptr), shape=(n, n))
+    return K_upper @ z + upper_t @ z - diag * z

@@ -48,6 +48,9 @@ class NewtonInner(InnerSolver):
     DELTA0, KAPPA_FIRST, KAPPA, KAPPA_DOWN, DELTA_MAX = 1e-4, 100.0, 8.0, 1.0 / 3.0, 1e40
     #: regularization of the "unregularized" factorization (augmented.py ``solve``)
     DELTA_TINY = 1e-9
+    #: a trial whose predicted decrease is below this many round-off units of phi is judged
+    #: by the projected gradient: backtracking further only spends evaluations on noise
+    NOISE_FACTOR = 100.0
     #: consecutive round-off-level iterations without progress before the solve stalls
     MAX_NOISE = 5
 
@@ -177,8 +180,9 @@ class NewtonInner(InnerSolver):
                         if ared >= -self.ARMIJO * gs and ared > 0:
                             self.soc_steps += 1
                             return xs, False
-                if -gs <= tiny and abs(ared) <= tiny:
-                    # round-off level: accept a step that reduces the projected gradient
+                if -gs <= self.NOISE_FACTOR * tiny:
+                    # round-off level (the decrease the model predicts is below phi's
+                    # resolution): accept a step that reduces the projected gradient
                     pgt = float(np.abs(model.pg_vector(xt, model.grad(xt))).max())
                     return (xt if pgt < pgn else None), True
             elif not np.any(s):
