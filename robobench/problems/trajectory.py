@@ -260,7 +260,7 @@ def _check_contact_params(problem: str, robot: str, N: int) -> None:
 
 CONTACT_PARAMS = {
     "robot": ParamSpec(str, "lwr4", "arm (the geometry is the lwr4's)", choices=("lwr4",)),
-    "N": ParamSpec(int, 10, "collocation intervals (even)", low=2, high=200),
+    "N": ParamSpec(int, 10, "collocation intervals (even)", low=2, high=1000),
     "T": ParamSpec(float, 2.0, "horizon (s)", low=0.2, high=20.0),
     "friction": FRICTION_PARAM,
     "force": ParamSpec(float, 10.0, "prescribed normal force (N)", low=1e-3, high=1e3),

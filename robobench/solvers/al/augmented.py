@@ -28,7 +28,6 @@ import numpy as np
 import qdldl
 import scipy.sparse as sp
 
-
 #: iterative refinement stops once the residual is below this fraction of the right-hand side
 REFINE_TOL = 1e-12
 
