@@ -41,7 +41,7 @@ class AugmentedSystem:
         size = n + m
         self._hr, self._hc = hess_rows, hess_cols
         self._jr, self._jc = jac_rows, jac_cols
-        ar_n, ar_m = np.arange(n), np.arange(m)
+        ar_m = np.arange(m)
         # upper triangle (row <= col): the Hessian's lower triangle transposed, J' in the
         # upper right block, and both diagonals; a diagonal entry that the Hessian already
         # has is not repeated (its shift is added in place), so every entry has one source
