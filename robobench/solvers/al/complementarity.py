@@ -36,8 +36,10 @@ from robobench.solvers.al.model import ALModel
 
 #: transcriptions whose rows are the products G_k H_k (and which the end game handles)
 PRODUCT_FORMS = ("product-eq", "product-ineq")
-#: a pair is biactive when both sides are below max(TAU_MIN, TAU_FACTOR sqrt(max |G H|))
-TAU_MIN, TAU_FACTOR = 1e-5, 10.0
+#: a pair is biactive when both sides are below max(TAU_MIN, TAU_FACTOR sqrt(|G_k H_k|))
+TAU_MIN, TAU_FACTOR = 1e-6, 10.0
+#: the tightened problem is solved only if the AL's point nearly satisfies it already
+START_RESIDUAL = 1e-4
 
 
 def applies(nlp: NLP) -> bool:
@@ -66,8 +68,13 @@ def side_values(nlp: NLP, model: ALModel, x: np.ndarray) -> tuple[np.ndarray, np
 
 
 def identify(G: np.ndarray, H: np.ndarray) -> Branch:
-    """Fix the smaller side of each pair; both when the pair is biactive."""
-    tau = max(TAU_MIN, TAU_FACTOR * float(np.sqrt(np.max(np.abs(G * H), initial=0.0))))
+    """Fix the smaller side of each pair; both when the pair is biactive: both sides within
+    ``TAU_FACTOR`` of the pair's own ``sqrt(|G_k H_k|)`` (the AL path approaches a biactive
+    limit with ``G_k ~ H_k``), or below ``TAU_MIN``. A pair with a small gap and a tiny
+    force, ``G_k = 2e-3, H_k = 1e-9``, is not biactive: fixing its gap would move the point
+    far (arm-two-walls N = 50 before this test: the tightened problem started at
+    ``||c - s|| = 3.4``)."""
+    tau = np.maximum(TAU_MIN, TAU_FACTOR * np.sqrt(np.abs(G * H)))
     fix_G = G <= H
     fix_H = ~fix_G
     bi = np.maximum(G, H) <= tau

@@ -146,16 +146,25 @@ class ALSolver(Solver):
                 verbose: bool) -> Result:
         """Complementarity end game (complementarity.py): the tightened problem of the
         branch identified at ``res.x``, solved by the same outer loop from there; its
-        solution replaces ``res`` only when it converged with ``min(G, H) = 0``."""
+        solution replaces ``res`` only when it converged with ``min(G, H) = 0``. It runs only
+        when some pair is farther than ``acceptable_tol`` from complementarity: below that
+        the tightened problem costs more outer iterations than it buys (arm-two-walls N =
+        50: 270 inner iterations to go from 5e-8 to 4e-10, then not converged)."""
         G, H = comp.side_values(nlp, model, res.x)
         before = comp.comp_residual(G, H)
-        if before <= eta_star:
+        if before <= float(opts["acceptable_tol"]):  # pairs already within 1e-6: keep
             return res
         branch = comp.identify(G, H)
         popts = {**opts, "scaling": "none", "warm": "primal-dual"}
         with comp.Tightened(nlp, model, branch):
-            pol = self._outer(nlp, model, model.project(res.x), res.lam_g, popts, tracer,
-                              deadline, omega_star, eta_star, verbose)
+            x0 = model.project(res.x)
+            start = model.residual_norm_unscaled(x0)
+            if not start <= comp.START_RESIDUAL:  # the identification moved the point far
+                res.solver_specific["polish"] = {"comp_residual_before": before,
+                                                 "skipped": f"start residual {start:.1e}"}
+                return res
+            pol = self._outer(nlp, model, x0, res.lam_g, popts, tracer, deadline,
+                              omega_star, eta_star, verbose)
         for i, row in enumerate(tracer.rows):  # one numbering over both runs
             row["iteration"] = i
         after = comp.comp_residual(*comp.side_values(nlp, model, pol.x))
@@ -312,7 +321,11 @@ class ALSolver(Solver):
             at_final = rule.at_final_tolerances()
             final_stall = final_stall + 1 if at_final else 0
             inner_stall = inner_stall + 1 if at_final and st.status == "stalled" else 0
-            if final_stall >= FINAL_STALL or inner_stall >= FINAL_INNER_STALL:
+            # a stall at the final tolerances within acceptable_tol ends the run at once: the
+            # projected gradient is at the noise floor mu eps |J| of the multiplier estimate
+            # (cart-pole: 1e-8 to 1e-7 at mu = 1e6) and more outer iterations only drift
+            noise_floor = inner_stall and rn <= acc and pg <= acc
+            if final_stall >= FINAL_STALL or inner_stall >= FINAL_INNER_STALL or noise_floor:
                 detail = st.message or "no progress"
                 status, why = Status.MAX_ITER, f"stalled at the final tolerances " \
                                                f"(inner: {st.status}, {detail})"
