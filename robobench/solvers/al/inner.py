@@ -146,6 +146,13 @@ class SlsqpInner(_ScipyInner):
         return {"ftol": 1e-16, "maxiter": max_iter}
 
 
+def preload() -> None:
+    """Import the Newton and TRON modules now: the benchmark driver imports the solver before
+    it forks a worker per run, and a lazy import inside the solve cost every run 60 ms of
+    its measured time (scipy.linalg, qdldl)."""
+    from robobench.solvers.al import inner_active, inner_newton, inner_tron  # noqa: F401
+
+
 def make_inner(name: str, model: ALModel, precond: str = "none",
                direct: bool = True, hessian: str = "pd") -> InnerSolver:
     """The inner solver called ``name`` (one of :data:`INNER_SOLVERS`)."""

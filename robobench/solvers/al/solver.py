@@ -35,11 +35,13 @@ import scipy
 import robobench
 from robobench.nlp import NLP
 from robobench.solvers.al import complementarity as comp
-from robobench.solvers.al.inner import INNER_SOLVERS, make_inner
+from robobench.solvers.al.inner import INNER_SOLVERS, make_inner, preload
 from robobench.solvers.al.model import ALModel
 from robobench.solvers.al.penalty import PENALTY_RULES, make_rule
 from robobench.solvers.al.warm import WARM_MODES, initial_multipliers
 from robobench.solvers.base import OptionSpec, Result, Solver, Status, Tracer
+
+preload()
 
 #: consecutive outer iterations at the final tolerances without convergence before giving up
 FINAL_STALL = 20
