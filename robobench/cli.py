@@ -56,8 +56,26 @@ def guarded(fn: Callable[..., Any]) -> Callable[..., Any]:
     return wrapper
 
 
+def _load_plugins(ctx: click.Context, param: click.Parameter, values: tuple[str, ...]) -> None:
+    """--plugin FILE.py: import each file now, before any problem or solver name is parsed."""
+    from robobench.errors import BadInput
+    from robobench.plugins import load_file
+
+    for path in values:
+        try:
+            load_file(path)
+        except BadInput as exc:
+            raise CliError(str(exc)) from None
+
+
+plugin_option = click.option(
+    "--plugin", multiple=True, metavar="FILE.py", expose_value=False, is_eager=True,
+    callback=_load_plugins, help="load problems/solvers from a plugin file (repeatable)")
+
+
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="robobench")
+@plugin_option
 def main() -> None:
     """robobench: benchmark NLP solvers on robotics problems, with verified results."""
     set_thread_defaults(1)
@@ -68,50 +86,12 @@ def _rerun_mode(force: bool, failed: bool, timeouts: bool) -> str:
     return "all" if force else "failed" if failed else "timeouts" if timeouts else "none"
 
 
-def _print_rows(rows: list[dict[str, Any]], title: str) -> None:
-    import numpy as np
-    from rich.console import Console
-    from rich.table import Table
-
-    console = Console()
-    table = Table(title=title, show_lines=False)
-    for col in ("problem", "solver", "start", "status", "verified", "f", "n_grad", "iter",
-                "time [s]"):
-        table.add_column(col, justify="right" if col in ("f", "n_grad", "iter", "time [s]")
-                         else "left")
-    for r in rows:
-        f = r.get("f")
-        solver = r["solver"] + (f"[{_opts_label(r)}]" if _opts_label(r) else "")
-        table.add_row(r["problem"], solver, f"{r['start']}#{r['seed']}", r["status"],
-                      "yes" if r.get("solved") else "NO", "" if f is None else f"{f:.6g}",
-                      str(r.get("n_grad", "")), str(r.get("iterations", "")),
-                      f"{r.get('wall_time') or 0:.3f}")
-    console.print(table)
-    groups: dict[tuple[str, str], list[dict[str, Any]]] = {}
-    for r in rows:
-        label = r["solver"] + (f"[{_opts_label(r)}]" if _opts_label(r) else "")
-        groups.setdefault((r["problem"], label), []).append(r)
-    for (prob, solver), rs in sorted(groups.items()):
-        ok = [r for r in rs if r.get("solved")]
-        med_g = np.median([r["n_grad"] for r in ok]) if ok else float("nan")
-        med_t = np.median([r["wall_time"] for r in ok]) if ok else float("nan")
-        click.echo(f"{prob} {solver}: solved {len(ok)}/{len(rs)}, median n_grad {med_g:g}, "
-                   f"median time {med_t:.4f} s (solved runs)")
-
-
-def _opts_label(r: dict[str, Any]) -> str:
-    import json
-
-    opts = json.loads(r.get("solver_options") or "{}")
-    return ",".join(f"{k}={v}" for k, v in sorted(opts.items()))
-
-
 def _execute(specs: list[Any], out: str, jobs: int, rerun: str, dask: str | None,
-             memory: int, quiet: bool = False) -> list[dict[str, Any]]:
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
-
+             memory: int, quiet: bool = False) -> tuple[list[dict[str, Any]], list[Any]]:
+    """Plan and run: (rows of the runs executed now, specs skipped as already stored)."""
     from robobench.bench.runner import execute_plan, plan
     from robobench.bench.store import Store
+    from robobench.cli_output import RunProgress
 
     store = Store(out)
     try:
@@ -126,19 +106,42 @@ def _execute(specs: list[Any], out: str, jobs: int, rerun: str, dask: str | None
         click.echo(f"{len(p.skipped)} run(s) already stored, skipped (use --force to rerun)",
                    err=True)
     if not p.todo:
-        return []
+        return [], p.skipped
     backend = f"dask:{dask}" if dask else "processes"
-    with Progress("[progress.description]{task.description}", BarColumn(),
-                  MofNCompleteColumn(), TimeElapsedColumn(), auto_refresh=False,
-                  disable=quiet or not sys.stderr.isatty(), transient=True) as prog:
-        task = prog.add_task("runs", total=len(p.todo))
+    with RunProgress(len(p.todo), quiet) as prog:
+        rows = execute_plan(p.todo, store, jobs=jobs, memory_mb=memory, on_done=prog.finished,
+                            backend=backend, on_start=prog.started)
+    return rows, p.skipped
 
-        def done(row: dict[str, Any]) -> None:
-            prog.update(task, advance=1, description=f"{row['problem'][:30]} {row['solver']}")
-            prog.refresh()
 
-        return execute_plan(p.todo, store, jobs=jobs, memory_mb=memory, on_done=done,
-                            backend=backend)
+def _stored_rows(out: str, specs: list[Any]) -> list[dict[str, Any]]:
+    """The stored rows of skipped specs, marked ``stored`` (they count in the summary)."""
+    from robobench.bench.store import Store
+
+    store = Store(out)
+    rows = []
+    for s in specs:
+        row = store.read_run(s.key)
+        if row is not None:
+            row["stored"] = True
+            rows.append(row)
+    return rows
+
+
+def _check_mpcc_option(formulation: str, problems: list[str]) -> None:
+    """A complementarity formulation on problems without complementarity pairs would change
+    nothing but the run key: refuse it instead of running the same problem under a new name."""
+    from robobench.problems.registry import problem_definition
+
+    if formulation == "product-eq":
+        return
+    plain = [p for p in problems
+             if (d := problem_definition(p)).comp_G is None or d.comp_G.numel() == 0]
+    if plain:
+        names = ", ".join(p.partition(":")[0] for p in plain[:3]) + (" ..." if len(plain) > 3
+                                                                     else "")
+        raise CliError(f"--mpcc {formulation}: {names} has no complementarity pairs "
+                       "(drop --mpcc, or run it separately)")
 
 
 def _common_exec_options(fn: Callable[..., Any]) -> Callable[..., Any]:
@@ -160,9 +163,15 @@ def _common_exec_options(fn: Callable[..., Any]) -> Callable[..., Any]:
     return fn
 
 
+format_option = click.option("--format", "fmt", type=click.Choice(["table", "csv", "json"]),
+                             default="table", show_default=True,
+                             help="table (fits the terminal; plain text when piped), csv, json")
+
+
 @main.command()
 @click.option("--problem", "-p", "problems", multiple=True, required=True,
-              help="problem id, e.g. arm-ig or arm-ig:robot=panda (repeatable)")
+              help="problem id, e.g. arm-ig, arm-ig:robot=panda or nosbench:FILE.json "
+              "(repeatable)")
 @click.option("--solver", "-s", "solvers", multiple=True, required=True,
               help="solver, e.g. ipopt or al[inner=lbfgsb] (repeatable)")
 @click.option("--seeds", default=1, show_default=True, type=click.IntRange(1),
@@ -179,29 +188,43 @@ def _common_exec_options(fn: Callable[..., Any]) -> Callable[..., Any]:
 @click.option("--timeout", default=120.0, show_default=True, type=click.FloatRange(0.1),
               help="wall-clock limit per run in seconds")
 @click.option("--study", default="adhoc", show_default=True, help="study label in the store")
+@format_option
 @_common_exec_options
+@plugin_option
 @guarded
 def run(problems: tuple[str, ...], solvers: tuple[str, ...], seeds: int, first_seed: int,
         start: str, options: tuple[str, ...], formulation: str, timeout: float, study: str,
-        out: str, jobs: int, dask: str | None, force: bool, rerun_failed: bool,
+        fmt: str, out: str, jobs: int, dask: str | None, force: bool, rerun_failed: bool,
         rerun_timeouts: bool, memory: int) -> None:
-    """Run problems x solvers x starts, verify every result and store it."""
+    """Run problems x solvers x starts, verify every result and store it.
+
+    Prints every requested run (those already stored too, their key marked *), then one
+    summary line per problem and solver."""
     from robobench.bench.spec import RunSpec, parse_kv
     from robobench.bench.suite import check_formulation, solver_spec
+    from robobench.cli_output import PROBLEM, RUN_MACHINE, RUN_TABLE, emit, summary_lines
     from robobench.problems import parse_problem_id
 
     extra = parse_kv(options)
     probs = [parse_problem_id(p)[2] for p in problems]
     solvs = [solver_spec(s, extra) for s in solvers]
     form = check_formulation(formulation)
+    _check_mpcc_option(form, probs)
     seed_list = [0] if start == "reference" else list(range(first_seed, first_seed + seeds))
     specs = [RunSpec(study, p, s, o, form, start, k, timeout=timeout)
              for p in probs for s, o in solvs for k in seed_list]
-    rows = _execute(specs, out, jobs, _rerun_mode(force, rerun_failed, rerun_timeouts), dask,
-                    memory)
-    if rows:
-        rows.sort(key=lambda r: (r["problem"], r["solver"], r["seed"]))
-        _print_rows(rows, f"{len(rows)} run(s) -> {out}")
+    done, skipped = _execute(specs, out, jobs, _rerun_mode(force, rerun_failed,
+                                                           rerun_timeouts), dask, memory)
+    order = {s.key: i for i, s in enumerate(specs)}
+    rows = sorted(done + _stored_rows(out, skipped), key=lambda r: order.get(r["run_key"], 0))
+    emit(rows, fmt, RUN_TABLE, RUN_MACHINE, group=PROBLEM)
+    if fmt == "table":
+        if any(r.get("stored") for r in rows):
+            click.echo("* stored by an earlier command (--force reruns it)")
+        for line in summary_lines(rows):
+            click.echo(line)
+        click.echo(f"{len(rows)} run(s) in {out}; `robobench plot KEY --results {out}` "
+                   "draws one")
 
 
 @main.command()
@@ -214,6 +237,7 @@ def run(problems: tuple[str, ...], solvers: tuple[str, ...], seeds: int, first_s
 @click.option("--only-problem", "only_problems", multiple=True, metavar="GLOB",
               help="run only problems whose name matches (repeatable, e.g. 'mpcc-*')")
 @_common_exec_options
+@plugin_option
 @guarded
 def suite(name: str, timeout: float | None, dry_run: bool, only_solvers: tuple[str, ...],
           only_problems: tuple[str, ...], out: str, jobs: int, dask: str | None, force: bool,
@@ -234,15 +258,18 @@ def suite(name: str, timeout: float | None, dry_run: bool, only_solvers: tuple[s
         click.echo(f"{len(s.specs)} run(s)")
         return
     t0 = time.perf_counter()
-    rows = _execute(s.specs, out, jobs, _rerun_mode(force, rerun_failed, rerun_timeouts), dask,
-                    memory)
+    rows, skipped = _execute(s.specs, out, jobs, _rerun_mode(force, rerun_failed,
+                                                               rerun_timeouts), dask, memory)
     n_ok = sum(bool(r.get("solved")) for r in rows)
+    n_ver = sum(bool(r.get("verified")) for r in rows)
     by_status: dict[str, int] = {}
     for r in rows:
         by_status[r["status"]] = by_status.get(r["status"], 0) + 1
     stat = ", ".join(f"{k} {v}" for k, v in sorted(by_status.items()))
-    click.echo(f"suite {s.name}: {len(rows)} run(s) in {time.perf_counter() - t0:.1f} s, "
-               f"solved (verified) {n_ok}/{len(rows)}" + (f"; status: {stat}" if stat else ""))
+    kept = f" ({len(skipped)} more already stored)" if skipped else ""
+    click.echo(f"suite {s.name}: {len(rows)} run(s) in {time.perf_counter() - t0:.1f} s{kept}"
+               + (f", solved {n_ok}/{len(rows)}, verified {n_ver}/{len(rows)}" if rows else "")
+               + (f"; status: {stat}" if stat else ""))
     if rows:
         import numpy as np
 
@@ -267,47 +294,65 @@ def report(results: str, out: str) -> None:
 @main.command("list")
 @click.argument("what", type=click.Choice(["problems", "solvers", "suites"]))
 @click.option("--sizes/--no-sizes", default=True, help="compile problems to show their sizes")
+@format_option
+@plugin_option
 @guarded
-def list_cmd(what: str, sizes: bool) -> None:
+def list_cmd(what: str, sizes: bool, fmt: str) -> None:
     """List problems (with sizes), solvers (with availability) or suites."""
+    from robobench import cli_output as O
+
     if what == "solvers":
         from robobench.solvers import get_solver, solver_names
 
+        rows = []
         for name in solver_names():
             cls = get_solver(name)
             ok, why = cls.available()
-            ver = " ".join(v for v in cls.versions() if v) if ok else ""
-            click.echo(f"{name:18s} {'available' if ok else 'unavailable'}  "
-                       f"{ver if ok else why}")
+            rows.append({"solver": name, "available": ok,
+                         "versions": " ".join(v for v in cls.versions() if v) if ok else "",
+                         "reason": "" if ok else why})
+        O.emit(rows, fmt, O.SOLVER_TABLE)
     elif what == "suites":
         import tomllib
 
         from robobench.bench.suite import suite_dir, suite_names
 
-        for name in suite_names():
-            desc = tomllib.loads((suite_dir() / f"{name}.toml").read_text()).get(
-                "description", "")
-            click.echo(f"{name:20s} {desc}")
+        rows = [{"suite": name, "description": tomllib.loads(
+            (suite_dir() / f"{name}.toml").read_text()).get("description", "")}
+            for name in suite_names()]
+        O.emit(rows, fmt, O.SUITE_TABLE)
     else:
         from robobench.problems import build_problem, get_problem_spec, problem_names
 
+        rows = []
         for name in problem_names():
             spec = get_problem_spec(name)
-            params = ",".join(f"{k}={p.default}" for k, p in spec.params.items())
-            size = ""
+            row = {"problem": name, "family": spec.family,
+                   "parameters": ", ".join(f"{k}={p.default}" for k, p in spec.params.items())}
             if sizes:
                 m = build_problem(name).meta
-                size = f"n={m.n} m={m.m} eq={m.n_eq} comp={m.n_comp}"
-            click.echo(f"{name:22s} {spec.family:8s} {size:30s} {params}")
+                row.update(n=m.n, m=m.m, n_eq=m.n_eq, n_comp=m.n_comp)
+            rows.append(row)
+        O.emit(rows, fmt, O.problem_table(sizes))
 
 
 @main.command()
 @click.argument("results", default="results")
+@click.option("--runs", "per_run", is_flag=True,
+              help="one row per run, with its key (default: one row per study, problem, solver)")
+@click.option("--study", default=None, help="only this study")
+@click.option("--problem", "problem_glob", default=None, metavar="GLOB",
+              help="only problems whose id matches, e.g. 'arm-*'")
+@click.option("--solver", default=None, help="only this solver")
+@format_option
 @guarded
-def show(results: str) -> None:
-    """Summarise a store: runs per study, problem and solver, solved/total."""
+def show(results: str, per_run: bool, study: str | None, problem_glob: str | None,
+         solver: str | None, fmt: str) -> None:
+    """What a store holds: runs per study, problem and solver (solved, verified, medians), or
+    with --runs every run with its key."""
     from pathlib import Path
 
+    from robobench import cli_output as O
     from robobench.bench.store import Store
     from robobench.errors import BadInput
 
@@ -317,15 +362,22 @@ def show(results: str) -> None:
     df = store.runs()
     for path, why in store.problems:
         click.echo(f"warning: skipped unreadable fragment {path}: {why}", err=True)
+    df = O.select(df, study, problem_glob, solver)
     if df.empty:
-        click.echo(f"{results}: no runs stored")
+        click.echo(f"{results}: no runs stored" + (" that match" if study or problem_glob
+                                                     or solver else ""))
         return
-    click.echo(f"{results}: {len(df)} run(s), {df['problem'].nunique()} problem(s), "
-               f"{df['solver'].nunique()} solver(s)")
-    g = df.groupby(["study", "problem", "solver"], dropna=False)
-    summary = g.agg(runs=("run_key", "size"), solved=("solved", "sum"),
-                    med_n_grad=("n_grad", "median"), med_time=("wall_time", "median"))
-    click.echo(summary.to_string())
+    if fmt == "table":
+        click.echo(f"{results}: {len(df)} run(s), {df['problem'].nunique()} problem(s), "
+                   f"{df['solver'].nunique()} solver(s)")
+    if per_run:
+        rows = df.sort_values(["study", "problem", "solver", "start", "seed"]).to_dict("records")
+        O.emit(rows, fmt, [O.STUDY] + O.RUN_TABLE, O.RUN_MACHINE[:-1], group=O.PROBLEM)
+    else:
+        O.emit(O.store_summary(df), fmt, O.SUMMARY_TABLE, group=O.PROBLEM)
+        if fmt == "table":
+            click.echo("medians over the solved runs; --runs lists every run with its key "
+                       "(robobench plot KEY draws one)")
 
 
 @main.command()
@@ -339,6 +391,30 @@ def plot(run_key: str, results: str, out: str | None) -> None:
 
     path = plot_run(results, run_key, out)
     click.echo(f"plot written to {path}")
+
+
+@main.command()
+@click.argument("problem")
+@click.option("--format", "fmt", type=click.Choice(["nosbench"]), default="nosbench",
+              show_default=True, help="file format (nosbench: JSON with CasADi serializations)")
+@click.option("--out", "-o", default=None, metavar="FILE",
+              help="output file (default: the problem id, made a file name, + .json)")
+@plugin_option
+@guarded
+def export(problem: str, fmt: str, out: str | None) -> None:
+    """Write a problem in another tool's format, e.g. robot MPCCs as NOSBENCH files."""
+    import re
+
+    from robobench.problems import nosbench
+    from robobench.problems.registry import parse_problem_id, problem_definition
+
+    canon = parse_problem_id(problem)[2]
+    d = problem_definition(canon)
+    path = nosbench.write(d, out or re.sub(r"[^A-Za-z0-9.=,_-]+", "_", canon) + ".json")
+    n_comp = 0 if d.comp_G is None else d.comp_G.numel()
+    n_g = 0 if d.g is None else d.g.numel()
+    click.echo(f"{canon}: wrote {path} (n={d.x.numel()}, constraints={n_g}, "
+               f"complementarity pairs={n_comp})")
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""Test configuration: registers the fault-injection solvers (never available outside tests)."""
+"""Test configuration: loads the fault-injection solvers (tests/faulty.py) as a plugin file."""
 
 import os
 import sys
@@ -8,9 +8,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 sys.path.insert(0, str(Path(__file__).parent))
 
-from faulty import FAULTY  # noqa: E402
+from robobench.plugins import load_file  # noqa: E402
 
-from robobench.solvers import register_solver  # noqa: E402
-
-for _name, _cls in FAULTY.items():
-    register_solver(_name, f"faulty:{_cls}")
+FAULTY_PLUGIN = str(Path(__file__).with_name("faulty.py"))
+load_file(FAULTY_PLUGIN)

@@ -1,6 +1,8 @@
-"""Test-only solvers that misbehave on purpose (registered by conftest.py only).
+"""Test-only solvers that misbehave on purpose: a robobench plugin file.
 
-Each misbehaviour must cost exactly one stored failed row, never the study.
+conftest.py loads it in the test process; subprocess tests pass ``--plugin tests/faulty.py``
+(the same route a user's plugin takes). Each misbehaviour must cost exactly one stored failed
+row, never the study.
 """
 
 from __future__ import annotations
@@ -11,6 +13,7 @@ import time
 
 import numpy as np
 
+from robobench.solvers import register_solver
 from robobench.solvers.base import Result, Solver, Status, Tracer
 
 
@@ -94,3 +97,7 @@ class LiarSolver(Solver):
 
 FAULTY = {c.name: c.__name__ for c in (GoodSolver, SegfaultSolver, HangSolver, RaiseSolver,
                                        NaNSolver, ExitSolver, MemorySolver, LiarSolver)}
+
+for _cls in (GoodSolver, SegfaultSolver, HangSolver, RaiseSolver, NaNSolver, ExitSolver,
+             MemorySolver, LiarSolver):
+    register_solver(_cls.name, _cls)

@@ -10,7 +10,7 @@ import time
 from pathlib import Path
 
 import pytest
-from faulty import FAULTY
+from conftest import FAULTY_PLUGIN
 
 from robobench.bench.store import Store
 
@@ -29,15 +29,13 @@ seeds = {seeds}
 
 
 def env() -> dict[str, str]:
-    e = dict(os.environ)
-    e["PYTHONPATH"] = str(Path(__file__).parent) + os.pathsep + e.get("PYTHONPATH", "")
-    e["ROBOBENCH_SOLVER_PLUGINS"] = ",".join(f"{n}=faulty:{c}" for n, c in FAULTY.items())
-    return e
+    return dict(os.environ)
 
 
 def suite(tmp_path: Path, seeds: int) -> str:
+    """The resume suite, loading the fault-injection solvers through its ``plugins`` key."""
     p = tmp_path / "resume.toml"
-    p.write_text(SUITE.format(seeds=seeds))
+    p.write_text(f"plugins = [{FAULTY_PLUGIN!r}]\n" + SUITE.format(seeds=seeds))
     return str(p)
 
 

@@ -5,6 +5,11 @@ so a run still gets its own forked process with the wall-clock limit and memory 
 takes down that fork, never the Dask worker. Results come back to the driver, which alone
 writes the store (the same rows and run_keys as the local backends). ``local:N`` starts a
 LocalCluster of N single-threaded worker processes on this machine.
+
+Plugins: a Dask worker is its own process, so what the driver registered in memory is not
+there. Entry-point plugins load themselves in the worker (the registries load them on first
+use); plugin files (``--plugin``, a suite's ``plugins``) are handed to every task, which loads
+them before its run. On a cluster, those paths must exist on the workers (a shared filesystem).
 """
 
 from __future__ import annotations
@@ -12,14 +17,19 @@ from __future__ import annotations
 from collections.abc import Iterator
 from typing import Any
 
-from robobench.bench.executor import Job, run_isolated
+from robobench.bench.executor import Job, _failure, run_isolated
 from robobench.errors import BadInput
 
 
-def _run_one(job: Job, memory_mb: int) -> dict[str, Any]:
+def _run_one(job: Job, memory_mb: int, plugin_files: list[str]) -> dict[str, Any]:
     from robobench.bench.environment import set_thread_defaults
+    from robobench.plugins import load_files
 
     set_thread_defaults(1)
+    try:
+        load_files(plugin_files)
+    except BadInput as exc:  # e.g. the file is not on this worker: that run fails, not the study
+        return _failure(job.spec, "error", f"plugin on Dask worker: {exc}")
     return next(iter(run_isolated([job], 1, memory_mb)))
 
 
@@ -48,7 +58,10 @@ def run_dask(jobs: list[Job], address: str, memory_mb: int) -> Iterator[dict[str
         except OSError as exc:
             raise BadInput(f"cannot reach the Dask scheduler at {address!r}: {exc}") from None
     try:
-        futures = [client.submit(_run_one, job, memory_mb, pure=False) for job in jobs]
+        from robobench.plugins import loaded_files
+
+        files = loaded_files()
+        futures = [client.submit(_run_one, job, memory_mb, files, pure=False) for job in jobs]
         for fut in as_completed(futures):
             yield fut.result()
     finally:

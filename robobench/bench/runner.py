@@ -69,8 +69,10 @@ def precompile(specs: Iterable[RunSpec]) -> None:
 def execute_plan(todo: list[RunSpec], store: Store, jobs: int = 1,
                  memory_mb: int = DEFAULT_MEMORY_MB,
                  on_done: Callable[[dict[str, Any]], None] | None = None,
-                 backend: str = "processes") -> list[dict[str, Any]]:
-    """Run the specs phase by phase; every finished run is stored before the next is read."""
+                 backend: str = "processes",
+                 on_start: Callable[[Job], None] | None = None) -> list[dict[str, Any]]:
+    """Run the specs phase by phase; every finished run is stored before the next is read.
+    ``on_start(job)`` is called as each run's worker starts (local backends only)."""
     store.ensure_writable()
     solvers = sorted({s.solver for s in todo})
     env = capture({s: get_solver(s).versions() for s in solvers
@@ -85,7 +87,7 @@ def execute_plan(todo: list[RunSpec], store: Store, jobs: int = 1,
 
             results = run_dask(batch, backend.partition(":")[2], memory_mb)
         else:
-            results = run_isolated(batch, jobs, memory_mb)
+            results = run_isolated(batch, jobs, memory_mb, on_start=on_start)
         for payload in results:
             row = payload["row"]
             row["env_id"] = env_id

@@ -67,17 +67,28 @@ class RunSpec:
     timeout: float = 120.0
     #: "phase" orders dependent runs: references (0) before warm starts (1)
     phase: int = 0
+    #: the key, computed once (in the driver) and carried to the workers with the spec, so
+    #: that a worker never recomputes it against another machine's solver versions
+    _key: str = field(default="", init=False, repr=False, compare=False)
 
     def key_fields(self) -> dict[str, Any]:
-        """What identifies a run (timeout and phase do not)."""
+        """What identifies a run: the spec (timeout and phase do not count) plus what was
+        solved, the problem's digest and the solver's version (docs/results.md)."""
+        from robobench.problems.registry import problem_digest
+        from robobench.solvers import solver_version
+
         d = asdict(self)
-        d.pop("timeout")
-        d.pop("phase")
+        for k in ("timeout", "phase", "_key"):
+            d.pop(k)
+        d["problem_digest"] = problem_digest(self.problem)
+        d["solver_version"] = solver_version(self.solver)
         return d
 
     @property
     def key(self) -> str:
-        return run_key(self.key_fields())
+        if not self._key:
+            self._key = run_key(self.key_fields())
+        return self._key
 
     def options_json(self) -> str:
         return json.dumps(self.options, sort_keys=True, default=str)

@@ -1,11 +1,12 @@
 """Studies as TOML files: load, validate and expand into run specifications.
 
 A suite file (robobench/bench/suites/NAME.toml, or any path) has top-level keys
-``description``, ``timeout`` (seconds per run), ``include`` (other suites) and a list of
+``description``, ``timeout`` (seconds per run), ``include`` (other suites), ``plugins`` (plugin
+files defining problems or solvers, paths relative to the suite file) and a list of
 ``[[group]]`` tables. A group is either a plain grid::
 
     [[group]]
-    problems = ["arm-ig", "quadruped-ig:robot=hyq"]
+    problems = ["arm-ig", "quadruped-ig:robot=hyq", "nosbench:files/*.json"]
     solvers = ["ipopt", "al[inner=lbfgsb]"]
     start = "random"          # or "reference"
     seeds = 5                 # 0..4, or an explicit list
@@ -16,10 +17,14 @@ or a warm-start study (``kind = "warmstart"``): each problem is solved once from
 start by ``reference``, then every solver is started from that stored solution on the cost
 disturbed by each ``disturbances`` value (or ``logspace = [a, b, n]``) for each seed. Every
 key, solver, option and problem parameter is checked before anything runs.
+
+Problem names may be globs (``mpcc-*``); source ids take file globs, relative to the suite
+file (``nosbench:DIR/*.json``: every matching file, sorted).
 """
 
 from __future__ import annotations
 
+import glob
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -34,7 +39,7 @@ from robobench.nlp import parse_formulation
 from robobench.problems import parse_problem_id
 from robobench.solvers import get_solver
 
-TOP_KEYS = {"description", "timeout", "include", "group"}
+TOP_KEYS = {"description", "timeout", "include", "plugins", "group"}
 GROUP_KEYS = {"kind", "problems", "solvers", "start", "seeds", "formulations", "options",
               "reference", "disturbances", "logspace", "timeout", "name"}
 
@@ -118,15 +123,38 @@ def check_formulation(text: str) -> str:
     return text
 
 
-def expand_globs(where: str, names: list[str]) -> list[str]:
-    """``mpcc-*`` -> every registered problem whose name matches (parameters not allowed)."""
+def _source_ids(where: str, name: str, base: Path | None) -> list[str] | None:
+    """``nosbench:DIR/*.json`` -> one id per matching file (relative to ``base``, the suite's
+    directory), or None when ``name`` is not a problem-source id."""
+    from robobench.problems.registry import SOURCES
+
+    source, sep, pattern = name.partition(":")
+    if not sep or source not in SOURCES:
+        return None
+    path = Path(pattern).expanduser()
+    if not path.is_absolute() and base is not None:
+        path = base / path
+    if not any(c in pattern for c in "*?["):
+        return [f"{source}:{path}"]
+    hits = sorted(glob.glob(str(path)))
+    if not hits:
+        raise BadInput(f"{where}: no file matches {name!r}")
+    return [f"{source}:{h}" for h in hits]
+
+
+def expand_globs(where: str, names: list[str], base: Path | None = None) -> list[str]:
+    """``mpcc-*`` -> every registered problem whose name matches (parameters not allowed);
+    ``nosbench:DIR/*.json`` -> every matching file, relative to ``base``."""
     import fnmatch
 
     from robobench.problems import problem_names
 
     out: list[str] = []
     for name in names:
-        if any(c in name for c in "*?["):
+        files = _source_ids(where, name, base)
+        if files is not None:
+            out += files
+        elif any(c in name for c in "*?["):
             hits = fnmatch.filter(problem_names(), name)
             if not hits:
                 raise BadInput(f"{where}: no problem matches {name!r}")
@@ -165,6 +193,11 @@ def load_suite(name: str, _seen: tuple[str, ...] = ()) -> Suite:
         raise BadInput(f"suite {path.name}: malformed TOML: {exc}") from None
     where = f"suite {path.stem}"
     _check_keys(where, data, TOP_KEYS)
+    from robobench.plugins import load_file
+
+    for plugin in _str_list(where, "plugins", data.get("plugins", [])):
+        plugin_path = Path(plugin).expanduser()
+        load_file(plugin_path if plugin_path.is_absolute() else path.parent / plugin_path)
     timeout = float(_typed(where, "timeout", data.get("timeout", 120.0), (int, float)))
     suite = Suite(path.stem, str(data.get("description", "")))
     for inc in _str_list(where, "include", data.get("include", [])):
@@ -172,14 +205,15 @@ def load_suite(name: str, _seen: tuple[str, ...] = ()) -> Suite:
     groups = data.get("group", [])
     _typed(where, "group", groups, list)
     for i, group in enumerate(groups):
-        suite.specs += expand_group(f"{where} group {i + 1}", path.stem, group, timeout)
+        suite.specs += expand_group(f"{where} group {i + 1}", path.stem, group, timeout,
+                                    path.parent)
     if not suite.specs:
         raise BadInput(f"{where} has no runs")
     return suite
 
 
-def expand_group(where: str, study: str, group: dict[str, Any], timeout: float
-                 ) -> list[RunSpec]:
+def expand_group(where: str, study: str, group: dict[str, Any], timeout: float,
+                 base: Path | None = None) -> list[RunSpec]:
     _typed(where, "group", group, dict)
     _check_keys(where, group, GROUP_KEYS)
     kind = group.get("kind", "grid")
@@ -189,7 +223,8 @@ def expand_group(where: str, study: str, group: dict[str, Any], timeout: float
         if req not in group:
             raise BadInput(f"{where}: missing key {req!r}")
     problems = [parse_problem_id(p)[2]
-                for p in expand_globs(where, _str_list(where, "problems", group["problems"]))]
+                for p in expand_globs(where, _str_list(where, "problems", group["problems"]),
+                                      base)]
     extra = group.get("options", {})
     _typed(where, "options", extra, dict)
     solvers = [solver_spec(s, extra) for s in _str_list(where, "solvers", group["solvers"])]

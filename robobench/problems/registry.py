@@ -5,6 +5,15 @@ checks every parameter (unknown name, wrong type, out of range -> BadInput), fil
 gives the canonical id (all parameters, sorted) that run keys are made of. Compiled NLPs are
 cached per (canonical id, formulation) within a process: CasADi differentiation of a robot
 model costs far more than a solve of a small IG problem.
+
+Problems come from the built-in families (``FAMILY_MODULES``), from plugins (entry points of
+group ``robobench.problems`` and plugin files, ``robobench/plugins.py``) and from problem
+*sources*, ids of the form ``SOURCE:PATH`` read from a file (``nosbench:FILE.json``). A name
+registered twice from two places is refused, naming both.
+
+Each canonical id also has a *digest* (:func:`problem_digest`): a hash of what its builder
+produced (serialized CasADi expressions, bounds, start, parameters), so that a run key covers
+what was solved and an edited problem is never mistaken for a stored one.
 """
 
 from __future__ import annotations
@@ -13,6 +22,7 @@ import functools
 import importlib
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 from robobench.errors import BadInput, did_you_mean
@@ -26,6 +36,12 @@ FAMILY_MODULES = (
     "robobench.problems.contact",
     "robobench.problems.mpcc",
 )
+
+#: problem sources: ``SOURCE:PATH`` ids whose problem is read from a file, SOURCE ->
+#: (family, "module:function" taking the resolved path and returning a ProblemDef)
+SOURCES: dict[str, tuple[str, str]] = {
+    "nosbench": ("mpcc", "robobench.problems.nosbench:load_definition"),
+}
 
 
 @dataclass(frozen=True)
@@ -69,6 +85,8 @@ class ProblemSpec:
     builder: Callable[..., ProblemDef]
     params: dict[str, ParamSpec] = field(default_factory=dict)
     doc: str = ""
+    #: where the builder is defined (FILE:QUALNAME), or the file a source problem is read from
+    source: str = ""
 
 
 _PROBLEMS: dict[str, ProblemSpec] = {}
@@ -77,24 +95,44 @@ _loaded = False
 
 def register_problem(name: str, family: str, params: dict[str, ParamSpec] | None = None
                      ) -> Callable[[Callable[..., ProblemDef]], Callable[..., ProblemDef]]:
-    """Decorator: register ``builder(**params) -> ProblemDef`` under ``name``."""
+    """Decorator: register ``builder(**params) -> ProblemDef`` under ``name``.
+
+    A name that is already registered by another builder is a BadInput naming both (a plugin
+    never silently replaces a built-in problem, nor two plugins each other)."""
+    from robobench.plugins import source_of
+
+    if ":" in name or "," in name or "=" in name or not name.strip():
+        raise BadInput(f"problem name {name!r}: a name has no ':', ',' or '=' (they separate "
+                       "parameters in problem ids)")
+    if name in SOURCES:
+        raise BadInput(f"problem name {name!r} is the problem source {name}:PATH")
 
     def deco(builder: Callable[..., ProblemDef]) -> Callable[..., ProblemDef]:
+        _load_families()  # a clash with a built-in problem is reported here, not later
         doc = (builder.__doc__ or "").strip().splitlines()
+        source = source_of(builder)
+        old = _PROBLEMS.get(name)
+        if old is not None and old.source != source:
+            raise BadInput(f"problem {name!r} is registered twice: by {old.source} and by "
+                           f"{source}; rename one of them")
         _PROBLEMS[name] = ProblemSpec(name, family, builder, dict(params or {}),
-                                      doc[0] if doc else "")
+                                      doc[0] if doc else "", source)
         return builder
 
     return deco
 
 
 def _load_families() -> None:
+    """Import the built-in family modules, then the installed problem plugins (once)."""
     global _loaded
     if _loaded:
         return
     _loaded = True
     for mod in FAMILY_MODULES:
         importlib.import_module(mod)
+    from robobench.plugins import load_problem_entry_points
+
+    load_problem_entry_points()
 
 
 def problem_names() -> list[str]:
@@ -109,9 +147,30 @@ def get_problem_spec(name: str) -> ProblemSpec:
     return _PROBLEMS[name]
 
 
+def _source_spec(source: str, path_text: str) -> tuple[ProblemSpec, dict[str, Any], str]:
+    """``nosbench:PATH``: the spec of a problem read from a file (canonical id: the resolved
+    path, so the same file named two ways is one problem)."""
+    if not path_text.strip():
+        raise BadInput(f"problem source {source!r} needs a file: {source}:PATH")
+    path = Path(path_text.strip()).expanduser()
+    if not path.is_file():
+        raise BadInput(f"{source}: no such file {path_text.strip()!r}")
+    path = path.resolve()
+    family, target = SOURCES[source]
+    mod, _, fn = target.partition(":")
+    loader = getattr(importlib.import_module(mod), fn)
+    canon = f"{source}:{path}"
+    spec = ProblemSpec(canon, family, functools.partial(loader, path), {},
+                       f"{source} file {path.name}", str(path))
+    return spec, {}, canon
+
+
 def parse_problem_id(problem_id: str) -> tuple[ProblemSpec, dict[str, Any], str]:
-    """``'name:k=v,k=v'`` -> (spec, all parameters with defaults, canonical id)."""
+    """``'name:k=v,k=v'`` -> (spec, all parameters with defaults, canonical id); a source id
+    ``nosbench:PATH`` -> (spec reading that file, {}, ``nosbench:RESOLVED_PATH``)."""
     name, _, rest = problem_id.strip().partition(":")
+    if name in SOURCES:
+        return _source_spec(name, rest)
     spec = get_problem_spec(name)
     given: dict[str, str] = {}
     if rest:
@@ -144,11 +203,37 @@ def build_problem(problem_id: str, formulation: str = "product-eq") -> NLP:
     return _compiled(canon, formulation).copy()
 
 
+def problem_definition(problem_id: str) -> ProblemDef:
+    """The ProblemDef of a problem id (built once per process and shared: do not modify it)."""
+    return _definition(parse_problem_id(problem_id)[2])
+
+
+def problem_digest(problem_id: str) -> str:
+    """Hash of what the problem's builder produces (robobench.problems.digest): part of the
+    run key, so that editing a problem under the same id makes new runs."""
+    return _digest(parse_problem_id(problem_id)[2])
+
+
 @functools.lru_cache(maxsize=64)
-def _compiled(canon: str, formulation: str) -> NLP:
+def _definition(canon: str) -> ProblemDef:
     spec, params, _ = parse_problem_id(canon)
     definition = spec.builder(**params)
+    if not isinstance(definition, ProblemDef):
+        raise BadInput(f"problem {canon!r}: its builder ({spec.source}) returned "
+                       f"{type(definition).__name__}, not a robobench.nlp.ProblemDef")
     definition.params = dict(params)
     definition.name = canon
     definition.family = spec.family
-    return compile_nlp(definition, formulation)
+    return definition
+
+
+@functools.lru_cache(maxsize=256)
+def _digest(canon: str) -> str:
+    from robobench.problems.digest import definition_digest
+
+    return definition_digest(_definition(canon))
+
+
+@functools.lru_cache(maxsize=64)
+def _compiled(canon: str, formulation: str) -> NLP:
+    return compile_nlp(_definition(canon), formulation)

@@ -1,16 +1,23 @@
 """Solver registry: adapter name -> class, imported lazily so that listing solvers never needs
-an optional backend to import."""
+an optional backend to import.
+
+Adapters come from the built-in table below, from installed plugins (entry points of group
+``robobench.solvers``: ``name = "module:Class"``, loaded lazily like the built-ins) and from
+plugin files calling :func:`register_solver` (``robobench/plugins.py``). A name registered twice
+from two places is refused, naming both.
+"""
 
 from __future__ import annotations
 
+import functools
 import importlib
-import os
+from dataclasses import dataclass
 
 from robobench.errors import BadInput, did_you_mean
 from robobench.solvers.base import Result, Solver, Status
 
 #: name -> "module:Class"; modules are imported on first use
-_REGISTRY: dict[str, str] = {
+BUILTIN: dict[str, str] = {
     "al": "robobench.solvers.al.solver:ALSolver",
     "ipopt": "robobench.solvers.ipopt:IpoptSolver",
     "slsqp": "robobench.solvers.scipy_solvers:SLSQPSolver",
@@ -23,34 +30,85 @@ _REGISTRY: dict[str, str] = {
 }
 
 
-def _plugins() -> None:
-    """Extra adapters from ROBOBENCH_SOLVER_PLUGINS="name=module:Class,...": how tests hand
-    their fault-injection solvers to a ``robobench`` subprocess (never set in normal use)."""
-    for item in filter(None, os.environ.get("ROBOBENCH_SOLVER_PLUGINS", "").split(",")):
-        name, _, target = item.partition("=")
-        if name and ":" in target:
-            _REGISTRY[name.strip()] = target.strip()
+@dataclass(frozen=True)
+class _Entry:
+    target: str | type[Solver]   # "module:Class" (imported on first use) or the class itself
+    source: str                  # where it was registered from, for duplicate errors
 
 
-def register_solver(name: str, target: str) -> None:
-    """Add an adapter ("module:Class"); used by tests for fault-injection solvers."""
-    _REGISTRY[name] = target
+_REGISTRY: dict[str, _Entry] = {name: _Entry(t, f"{t} (built in)") for name, t in BUILTIN.items()}
+_entry_points_loaded = False
+
+
+def register_solver(name: str, target: str | type[Solver], source: str | None = None) -> None:
+    """Add an adapter: a ``Solver`` subclass or ``"module:Class"`` (imported on first use).
+
+    A name already registered from elsewhere is a BadInput naming both; registering the same
+    target again (a plugin file reached by two routes) is a no-op."""
+    from robobench.plugins import source_of
+
+    _load_entry_points()
+    if isinstance(target, str):
+        if ":" not in target:
+            raise BadInput(f"solver {name!r}: target {target!r} is not of the form module:Class")
+        src = source or target
+    elif isinstance(target, type) and issubclass(target, Solver):
+        src = source or source_of(target)
+    else:
+        raise BadInput(f"solver {name!r}: {target!r} is neither a Solver subclass nor "
+                       "'module:Class'")
+    old = _REGISTRY.get(name)
+    if old is not None:
+        if old.source == src:
+            return
+        raise BadInput(f"solver {name!r} is registered twice: by {old.source} and by {src}; "
+                       "rename one of them")
+    _REGISTRY[name] = _Entry(target, src)
+
+
+def _load_entry_points() -> None:
+    global _entry_points_loaded
+    if _entry_points_loaded:
+        return
+    _entry_points_loaded = True
+    from robobench.plugins import SOLVER_GROUP, describe, entry_points
+
+    for ep in entry_points(SOLVER_GROUP):
+        register_solver(ep.name, ep.value, source=describe(ep))
 
 
 def solver_names() -> list[str]:
+    _load_entry_points()
     return list(_REGISTRY)
 
 
 def get_solver(name: str) -> type[Solver]:
     """The adapter class for ``name``; BadInput (with a suggestion) for an unknown name."""
+    _load_entry_points()
     if name not in _REGISTRY:
         raise BadInput(f"unknown solver {name!r}{did_you_mean(name, _REGISTRY)}")
-    mod, _, cls = _REGISTRY[name].partition(":")
+    target = _REGISTRY[name].target
+    if not isinstance(target, str):
+        return target
+    mod, _, cls = target.partition(":")
     try:
         module = importlib.import_module(mod)
     except ImportError as exc:  # a missing optional backend: report, never crash the listing
         return _unavailable(name, f"cannot import {mod}: {exc}")
-    return getattr(module, cls)
+    try:
+        return getattr(module, cls)
+    except AttributeError:
+        return _unavailable(name, f"{mod} has no class {cls!r}")
+
+
+@functools.cache
+def solver_version(name: str) -> str:
+    """The adapter's versions as one string (part of run keys): ``"solver/library"``, or
+    ``"unavailable"`` for an adapter that cannot run here."""
+    cls = get_solver(name)
+    if not cls.available()[0]:
+        return "unavailable"
+    return "/".join(str(v) for v in cls.versions())
 
 
 def _unavailable(name: str, reason: str) -> type[Solver]:
@@ -63,7 +121,5 @@ def _unavailable(name: str, reason: str) -> type[Solver]:
     return Unavailable
 
 
-_plugins()
-
 __all__ = ["BadInput", "Result", "Solver", "Status", "get_solver", "register_solver",
-           "solver_names"]
+           "solver_names", "solver_version"]

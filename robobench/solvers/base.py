@@ -32,12 +32,17 @@ class Status(str, enum.Enum):
 
 @dataclass(frozen=True)
 class OptionSpec:
-    """One declared solver option: its type, default and what it does."""
+    """One declared solver option: its type, default, what it does, and its allowed values
+    (``choices``, or the range ``low``..``high``, inclusive unless ``low_open``), checked at the
+    door like a problem's ParamSpec: ``-o tol=-1`` is refused, not handed to the solver."""
 
     type: type
     default: Any
     doc: str
     choices: tuple[Any, ...] | None = None
+    low: float | None = None
+    high: float | None = None
+    low_open: bool = False
 
     def convert(self, name: str, value: Any) -> Any:
         if isinstance(value, str) and self.type is not str:
@@ -63,14 +68,20 @@ class OptionSpec:
         if self.choices is not None and value not in self.choices:
             raise BadInput(f"option {name!r} must be one of {', '.join(map(str, self.choices))}; "
                            f"got {value!r}{did_you_mean(str(value), map(str, self.choices))}")
+        if self.low is not None and (value <= self.low if self.low_open else value < self.low):
+            raise BadInput(f"option {name!r} must be {'>' if self.low_open else '>='} "
+                           f"{self.low:g}, got {value!r}")
+        if self.high is not None and value > self.high:
+            raise BadInput(f"option {name!r} must be <= {self.high:g}, got {value!r}")
         return value
 
 
 #: options every adapter accepts (mapped onto its own names)
 COMMON_OPTIONS: dict[str, OptionSpec] = {
-    "max_iter": OptionSpec(int, 3000, "iteration budget (outer iterations for AL)"),
-    "tol": OptionSpec(float, 1e-8, "the solver's own convergence tolerance"),
-    "max_time": OptionSpec(float, 300.0, "the solver's own time budget in seconds"),
+    "max_iter": OptionSpec(int, 3000, "iteration budget (outer iterations for AL)", low=0),
+    "tol": OptionSpec(float, 1e-8, "the solver's own convergence tolerance", low=0.0,
+                      low_open=True),
+    "max_time": OptionSpec(float, 300.0, "the solver's own time budget in seconds", low=0.0),
     "verbose": OptionSpec(bool, False, "print the solver's own log"),
 }
 

@@ -108,7 +108,8 @@ class SLSQPSolver(_ScipySolver):
     #: at 1e-8 its points miss robobench's 1e-6 stationarity check on the IG problems (measured:
     #: 3/5 and 0/5 verified), at 1e-12 they pass (5/5, 5/5) for a few more iterations.
     options: ClassVar[dict[str, OptionSpec]] = {
-        "tol": OptionSpec(float, 1e-12, "SLSQP's ftol (acc): bound on the change of f"),
+        "tol": OptionSpec(float, 1e-12, "SLSQP's ftol (acc): bound on the change of f",
+                          low=0.0, low_open=True),
     }
 
     def _solve(self, nlp: NLP, x0: np.ndarray, lam_g0: np.ndarray | None,
@@ -188,9 +189,11 @@ class TrustConstrSolver(_ScipySolver):
     description: ClassVar[str] = "scipy trust-constr (trust-region SQP / interior point)"
     options: ClassVar[dict[str, OptionSpec]] = {
         "xtol": OptionSpec(float, 1e-10, "stop when the trust radius falls below this "
-                           "(scipy's xtol; ends with status acceptable)"),
+                           "(scipy's xtol; ends with status acceptable)", low=0.0,
+                           low_open=True),
         "initial_barrier_parameter": OptionSpec(float, 0.1, "initial barrier parameter of the "
-                                                "interior-point variant (scipy's default 0.1)"),
+                                                "interior-point variant (scipy's default 0.1)",
+                                                low=0.0, low_open=True),
     }
 
     def _solve(self, nlp: NLP, x0: np.ndarray, lam_g0: np.ndarray | None,
