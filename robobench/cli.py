@@ -202,7 +202,7 @@ def run(problems: tuple[str, ...], solvers: tuple[str, ...], seeds: int, first_s
     summary line per problem and solver."""
     from robobench.bench.spec import RunSpec, parse_kv
     from robobench.bench.suite import check_formulation, solver_spec
-    from robobench.cli_output import PROBLEM, RUN_MACHINE, RUN_TABLE, emit, summary_lines
+    from robobench.cli_output import PROBLEM, RUN_MACHINE, RUN_TABLE, echo, emit, summary_lines
     from robobench.problems import parse_problem_id
 
     extra = parse_kv(options)
@@ -220,11 +220,10 @@ def run(problems: tuple[str, ...], solvers: tuple[str, ...], seeds: int, first_s
     emit(rows, fmt, RUN_TABLE, RUN_MACHINE, group=PROBLEM)
     if fmt == "table":
         if any(r.get("stored") for r in rows):
-            click.echo("* stored by an earlier command (--force reruns it)")
+            echo("* stored by an earlier command (--force reruns it)")
         for line in summary_lines(rows):
-            click.echo(line)
-        click.echo(f"{len(rows)} run(s) in {out}; `robobench plot KEY --results {out}` "
-                   "draws one")
+            echo(line)
+        echo(f"{len(rows)} run(s) in {out}; `robobench plot KEY --results {out}` draws one")
 
 
 @main.command()

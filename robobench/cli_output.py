@@ -208,7 +208,7 @@ def table_lines(columns: Sequence[Column], rows: Sequence[dict[str, Any]],
     out: list[str] = []
     for title in dict.fromkeys(titles):
         if group is not None:
-            out.append(title)
+            out += _wrap(title, width)
         for k, (header, body) in enumerate(rendered):
             if k:
                 out.append("")
@@ -223,6 +223,17 @@ def terminal_width() -> int | None:
     if not sys.stdout.isatty():
         return None
     return shutil.get_terminal_size((100, 24)).columns
+
+
+def echo(text: str) -> None:
+    """A line of prose: wrapped (at spaces and commas) to the terminal, whole when piped."""
+    width = terminal_width()
+    if width is None or len(text) <= width:
+        click.echo(text)
+        return
+    for i, ln in enumerate(textwrap.wrap(text, width - 4, break_long_words=False,
+                                         break_on_hyphens=False)):
+        click.echo(("    " if i else "") + ln)
 
 
 # ------------------------------------------------------------------------------------ output
@@ -401,8 +412,7 @@ def summary_lines(rows: Sequence[dict[str, Any]]) -> list[str]:
         text = f"{prob} {solver}: solved {len(ok)}/{len(rs)}, verified {ver}/{len(rs)}"
         g, t = _median([r.get("n_grad") for r in ok]), _median([r.get("wall_time") for r in ok])
         if ok:
-            text += (f"; over the solved runs: median n_grad {fmt_value(g)}, "
-                     f"median time {fmt_seconds(t)} s")
+            text += f"; medians of the solved: n_grad {fmt_value(g)}, time {fmt_seconds(t)} s"
         out.append(text)
     return out
 
@@ -413,7 +423,7 @@ class RunProgress:
     thread keeps the elapsed time ticking while a long run is in flight, and the description
     names the runs in flight (started by a local worker, not yet finished)."""
 
-    def __init__(self, total: int, quiet: bool = False):
+    def __init__(self, total: int, quiet: bool = False, console: Any = None):
         from rich.console import Console
         from rich.progress import (
             BarColumn,
@@ -423,11 +433,11 @@ class RunProgress:
             TimeElapsedColumn,
         )
 
-        self.console = Console(stderr=True)
+        self.console = console or Console(stderr=True)
         self.progress = Progress(TextColumn("{task.description}"), BarColumn(bar_width=20),
                                  MofNCompleteColumn(), TimeElapsedColumn(),
                                  console=self.console, transient=True, refresh_per_second=4,
-                                 disable=quiet or not sys.stderr.isatty())
+                                 disable=quiet or not self.console.is_terminal)
         self.total = total
         self.in_flight: dict[str, str] = {}
         self.task: Any = None

@@ -36,6 +36,16 @@ BAD_INPUTS = [
     (["show", "no/such/dir"], "no results directory"),
     (["run", "--problem", "rosenbrock-box", "--solver", "test-good", "--seeds", "0"],
      "Invalid value"),
+    (["run", "--problem", "hs071", "--solver", "slsqp", "-o", "max_iter=-5"],
+     "option 'max_iter' must be >= 0, got -5"),
+    (["run", "--problem", "hs071", "--solver", "casadi-ipopt", "-o", "tol=-1"],
+     "option 'tol' must be > 0, got -1.0"),
+    (["run", "--problem", "hs071", "--solver", "slsqp", "-o", "tol=0"],
+     "option 'tol' must be > 0"),  # slsqp declares its own tol: its range is checked too
+    (["run", "--problem", "hs071", "--solver", "al", "--mpcc", "scholtes:0.1"],
+     "--mpcc scholtes:0.1: hs071 has no complementarity pairs"),
+    (["run", "-p", "mpcc-toy", "-p", "eq-qp", "-s", "al", "--mpcc", "product-ineq"],
+     "eq-qp has no complementarity pairs"),
 ]
 
 
@@ -105,7 +115,7 @@ def test_run_prints_table_and_summary_and_skips_on_rerun(tmp_path):
             "--out", str(tmp_path)]
     result = CliRunner().invoke(main, args)
     assert result.exit_code == 0, result.output
-    assert "solved 2/2" in result.output and "median n_grad" in result.output
+    assert "solved 2/2" in result.output and "medians of the solved: n_grad" in result.output
     again = CliRunner().invoke(main, args)
     assert again.exit_code == 0 and "already stored" in again.output
     shown = CliRunner().invoke(main, ["show", str(tmp_path)])

@@ -23,6 +23,7 @@ from robobench.errors import BadInput
 
 def _run_one(job: Job, memory_mb: int, plugin_files: list[str]) -> dict[str, Any]:
     from robobench.bench.environment import set_thread_defaults
+    from robobench.bench.runner import precompile
     from robobench.plugins import load_files
 
     set_thread_defaults(1)
@@ -30,6 +31,10 @@ def _run_one(job: Job, memory_mb: int, plugin_files: list[str]) -> dict[str, Any
         load_files(plugin_files)
     except BadInput as exc:  # e.g. the file is not on this worker: that run fails, not the study
         return _failure(job.spec, "error", f"plugin on Dask worker: {exc}")
+    try:  # compile in the worker process, once per problem: its forked runs inherit it
+        precompile([job.spec])
+    except Exception:  # noqa: BLE001 - the forked run reports the same failure as its row
+        pass
     return next(iter(run_isolated([job], 1, memory_mb)))
 
 

@@ -13,11 +13,14 @@ Fields (the "casadi" form of the repository, problems/casadi/*.json):
 - ``g_fun``, ``G_fun``, ``H_fun``, ``augmented_objective_fun`` (the objective f(w, p)) and
   ``objective_fun``: ``Function.serialize()`` text of functions of ``(w, p)``.
 
-What was checked against the repository and what is assumed is stated in docs/mpcc.md
-("NOSBENCH files"). A file becomes a :class:`~robobench.nlp.ProblemDef` of family ``mpcc``
-(the problem id ``nosbench:PATH``), and any robobench problem can be written in the format
-(``robobench export PROBLEM --format nosbench``) so that other tools run robobench's robot
-MPCCs.
+Exported files carry one more field, ``robobench`` (ignored by other readers): the problem id,
+the random-start box, f_best, the robot and the disturbance indices and scale, so that a file
+read back gives the same runs as the problem it came from (the same random starts, the same
+success test). What was checked against the repository and what is assumed is stated in
+docs/mpcc.md ("NOSBENCH files"). A file becomes a :class:`~robobench.nlp.ProblemDef` of
+family ``mpcc`` (problem id ``nosbench:PATH``), and any robobench problem can be written in the
+format (``robobench export PROBLEM --format nosbench``) so that other tools run robobench's
+robot MPCCs.
 """
 
 from __future__ import annotations
@@ -106,12 +109,23 @@ def load_definition(path: str | Path) -> ProblemDef:
     if G.numel() != H.numel():
         raise BadInput(f"{where}: G_fun has {G.numel()} entries and H_fun {H.numel()}")
     m = g.numel()
+    extra = data.get("robobench") if isinstance(data.get("robobench"), dict) else {}
+
+    def optional(key: str, size: int) -> np.ndarray | None:
+        return None if extra.get(key) is None else _numbers(extra, key, size, where)
+
+    idx = extra.get("disturb_idx")
     return ProblemDef(
         name=f"nosbench:{p}", family="mpcc", x=w, f=f, g=g,
         lbg=_numbers(data, "lbg", m, where), ubg=_numbers(data, "ubg", m, where),
         lbx=_numbers(data, "lbw", n, where), ubx=_numbers(data, "ubw", n, where),
         x0=_numbers(data, "w0", n, where), p=p_sym if n_p else None, p0=p0 if n_p else None,
-        comp_G=G, comp_H=H, info={"nosbench_file": str(p), "objective_field": obj_key},
+        comp_G=G, comp_H=H, robot=str(extra.get("robot", "")),
+        start_lb=optional("start_lb", n), start_ub=optional("start_ub", n),
+        disturb_idx=None if idx is None else np.asarray(idx, dtype=int),
+        disturb_scale=extra.get("disturb_scale"), f_best=extra.get("f_best"),
+        info={"nosbench_file": str(p), "objective_field": obj_key,
+              "exported_from": extra.get("problem", "")},
     )
 
 
@@ -142,6 +156,13 @@ def to_json(d: ProblemDef) -> dict[str, Any]:
         "G_fun": fun("G_fun", G), "H_fun": fun("H_fun", H),
         "augmented_objective_fun": fun("augmented_objective_fun", d.f),
         "objective_fun": objective,
+        "robobench": {
+            "problem": d.name, "robot": d.robot, "f_best": d.f_best,
+            "start_lb": None if d.start_lb is None else vec(d.start_lb, n),
+            "start_ub": None if d.start_ub is None else vec(d.start_ub, n),
+            "disturb_idx": None if d.disturb_idx is None else [int(i) for i in d.disturb_idx],
+            "disturb_scale": d.disturb_scale,
+        },
     }
 
 
