@@ -128,22 +128,6 @@ def _stored_rows(out: str, specs: list[Any]) -> list[dict[str, Any]]:
     return rows
 
 
-def _check_mpcc_option(formulation: str, problems: list[str]) -> None:
-    """A complementarity formulation on problems without complementarity pairs would change
-    nothing but the run key: refuse it instead of running the same problem under a new name."""
-    from robobench.problems.registry import problem_definition
-
-    if formulation == "product-eq":
-        return
-    plain = [p for p in problems
-             if (d := problem_definition(p)).comp_G is None or d.comp_G.numel() == 0]
-    if plain:
-        names = ", ".join(p.partition(":")[0] for p in plain[:3]) + (" ..." if len(plain) > 3
-                                                                     else "")
-        raise CliError(f"--mpcc {formulation}: {names} has no complementarity pairs "
-                       "(drop --mpcc, or run it separately)")
-
-
 def _common_exec_options(fn: Callable[..., Any]) -> Callable[..., Any]:
     opts = [
         click.option("--out", "--results", "out", default="results", show_default=True,
@@ -201,7 +185,7 @@ def run(problems: tuple[str, ...], solvers: tuple[str, ...], seeds: int, first_s
     Prints every requested run (those already stored too, their key marked *), then one
     summary line per problem and solver."""
     from robobench.bench.spec import RunSpec, parse_kv
-    from robobench.bench.suite import check_formulation, solver_spec
+    from robobench.bench.suite import check_formulation, check_pairs_for, solver_spec
     from robobench.cli_output import PROBLEM, RUN_MACHINE, RUN_TABLE, echo, emit, summary_lines
     from robobench.problems import parse_problem_id
 
@@ -209,7 +193,7 @@ def run(problems: tuple[str, ...], solvers: tuple[str, ...], seeds: int, first_s
     probs = [parse_problem_id(p)[2] for p in problems]
     solvs = [solver_spec(s, extra) for s in solvers]
     form = check_formulation(formulation)
-    _check_mpcc_option(form, probs)
+    check_pairs_for(form, probs)
     seed_list = [0] if start == "reference" else list(range(first_seed, first_seed + seeds))
     specs = [RunSpec(study, p, s, o, form, start, k, timeout=timeout)
              for p in probs for s, o in solvs for k in seed_list]
@@ -383,9 +367,11 @@ def show(results: str, per_run: bool, study: str | None, problem_glob: str | Non
 @click.argument("run_key")
 @click.option("--results", default="results", show_default=True)
 @click.option("--out", default=None, help="output PNG (default reports/run-KEY.png)")
+@plugin_option
 @guarded
 def plot(run_key: str, results: str, out: str | None) -> None:
-    """Plot a stored run (trajectory problems: end effector and contact forces against time)."""
+    """Plot a stored run, named by its key or a prefix of it (>= 6 characters, as `run` and
+    `show --runs` print them); trajectory problems: end effector and contact forces."""
     from robobench.report.runplot import plot_run
 
     path = plot_run(results, run_key, out)

@@ -142,6 +142,21 @@ def _source_ids(where: str, name: str, base: Path | None) -> list[str] | None:
     return [f"{source}:{h}" for h in hits]
 
 
+def check_pairs_for(formulation: str, problems: list[str]) -> None:
+    """``run --mpcc F`` on a problem without complementarity pairs would change nothing but
+    the run key (the same problem solved again under a new name): BadInput instead."""
+    from robobench.problems.registry import problem_definition
+
+    if formulation == "product-eq":
+        return
+    plain = [p.partition(":")[0] for p in problems
+             if (d := problem_definition(p)).comp_G is None or d.comp_G.numel() == 0]
+    if plain:
+        names = ", ".join(plain[:3]) + (" ..." if len(plain) > 3 else "")
+        raise BadInput(f"--mpcc {formulation}: {names} has no complementarity pairs "
+                       "(drop --mpcc, or run it separately)")
+
+
 def expand_globs(where: str, names: list[str], base: Path | None = None) -> list[str]:
     """``mpcc-*`` -> every registered problem whose name matches (parameters not allowed);
     ``nosbench:DIR/*.json`` -> every matching file, relative to ``base``."""
