@@ -9,7 +9,9 @@ def rows(**cols):
     n = len(next(iter(cols.values())))
     base = {"start": ["random"] * n, "study": ["ch3-random"] * n, "disturbance": [0.0] * n,
             "formulation": ["product-eq"] * n, "n_comp": [0] * n, "wall_time": [0.01] * n,
-            "warm": [""] * n, "inner": [""] * n}
+            "warm": [""] * n, "inner": [""] * n, "robot": [""] * n,
+            "family": [{"arm-ig": "ig", "quadruped-ig": "ig"}.get(p, "other")
+                       for p in cols["problem_name"]]}
     base.update(cols)
     base.setdefault("config", base["solver"])
     base.setdefault("verified", base["solved"])
@@ -29,9 +31,10 @@ def test_c1_reproduced_only_when_ipopt_is_best_everywhere():
 
 
 def test_c6_compares_product_eq_success_per_group():
-    df = rows(problem_name=["mpcc-a", "mpcc-a", "quadruped-ig-mpcc", "quadruped-ig-mpcc"],
+    df = rows(problem_name=["mpcc-bard1", "mpcc-bard1", "quadruped-ig-mpcc",
+                            "quadruped-ig-mpcc"],
               solver=["al", "ipopt", "al", "ipopt"], solved=[True, False, False, True],
-              n_grad=[1, 1, 1, 1], n_comp=[1, 1, 4, 4])
+              n_grad=[1, 1, 1, 1], n_comp=[1, 1, 4, 4], robot=["", "", "hyq", "hyq"])
     assert c6(df).verdict == "mixed"
 
 

@@ -21,6 +21,7 @@ from robobench.errors import BadInput
 from robobench.report import build as B
 from robobench.report import build_report, register_section
 from robobench.report import profiles as P
+from robobench.report import registry as R
 from robobench.report import tables as T
 
 INF = math.inf
@@ -298,10 +299,10 @@ def test_rebuild_removes_only_its_own_stale_files(tmp_path: Path):
 
 @pytest.fixture
 def sections_snapshot():
-    saved = dict(B._SECTIONS)
+    saved = dict(R._SECTIONS)
     yield
-    B._SECTIONS.clear()
-    B._SECTIONS.update(saved)
+    R._SECTIONS.clear()
+    R._SECTIONS.update(saved)
 
 
 def test_registered_sections_and_failures(tmp_path: Path, sections_snapshot):
@@ -320,7 +321,7 @@ def test_registered_sections_and_failures(tmp_path: Path, sections_snapshot):
 
     register_section("trajectories", trajectories)
     register_section("broken", broken, title="Broken section")
-    assert B.registered_sections().index("trajectories") < B.registered_sections().index(
+    assert R.registered_sections().index("trajectories") < R.registered_sections().index(
         "environment")
     index = build_report(tmp_path / "res", tmp_path / "out")
     text = assert_self_contained(index)
@@ -356,3 +357,22 @@ def test_report_from_real_solver_runs(tmp_path: Path):
     text = assert_self_contained(index)
     assert "Study: real" in text
     assert (tmp_path / "out" / "figures" / "study-real-convergence.png").is_file()
+
+
+def test_sections_find_their_problems_by_tag(tmp_path: Path):
+    """A section's problems come from problem tags: a newly registered problem with the tag
+    joins the section, with no list of names to edit; a badly spelled tag is refused."""
+    from robobench.problems import registry as PR
+
+    runs = P.normalize_runs(pd.DataFrame([row(problem=p, problem_name=p, run_key=p)
+                                          for p in ("arm-reach", "hs071", "my-arm-motion")]))
+    ctx = B.ReportContext(Store(tmp_path / "none"), runs, tmp_path / "out")
+    assert set(ctx.tagged("trajectory")["problem_name"]) == {"arm-reach"}
+    PR.register_problem("my-arm-motion", "traj", tags=("trajectory",))(lambda: None)
+    try:
+        assert set(ctx.tagged("trajectory")["problem_name"]) == {"arm-reach", "my-arm-motion"}
+        assert "my-arm-motion" in PR.problems_with_tag("trajectory")
+    finally:
+        del PR._PROBLEMS["my-arm-motion"]
+    with pytest.raises(ValueError, match="tag"):
+        PR.register_problem("x", "traj", tags=("Trajectory",))

@@ -20,9 +20,12 @@ from robobench.errors import BadInput
 from robobench.problems.registry import parse_problem_id
 from robobench.report import build_report
 from robobench.report import profiles as P
-from robobench.report import trajectories as TJ
-from robobench.report.build import ReportContext
+from robobench.report.context import ReportContext
+from robobench.report.rebuild import definition
+from robobench.report.robotfigs import contact_instants
 from robobench.report.runplot import plot_run, resolve_key
+from robobench.report.sections import robots, scaling, trajectories, validation
+from robobench.report.selection import representative
 
 #: (study, problem, solver, formulation, start, seed): one run of each kind of picture
 SPECS = [
@@ -159,8 +162,8 @@ def test_sections_without_data_return_none(tmp_path: Path) -> None:
         "solved": [True], "verified": [True], "status": ["converged"],
         "iterations": [8], "inner_iterations": [0], "wall_time": [0.01], "n_grad": [9]}))
     ctx = ReportContext(Store(tmp_path / "none"), runs, tmp_path / "out")
-    for fn in (TJ.section_trajectories, TJ.section_robots, TJ.section_scaling,
-               TJ.section_validation):
+    for fn in (trajectories.section_trajectories, robots.section_robots,
+               scaling.section_scaling, validation.section_validation):
         assert not fn(ctx)
 
 
@@ -169,7 +172,7 @@ def test_validation_table_marks_agreement() -> None:
         "problem": ["p"] * 4, "config": ["a", "b", "c", "d"],
         "f": [12.0, 12.0 * (1 + 5e-7), 12.0 * (1 + 1e-4), 11.0],
         "verified": [True, True, True, False]})
-    tab = TJ.validation_table(df).set_index("config")
+    tab = validation.validation_table(df).set_index("config")
     assert tab.loc["a", "agrees"] == "yes" and tab.loc["b", "agrees"] == "yes"
     assert tab.loc["c", "agrees"] == "no"
     assert tab.loc["c", "max_rel_diff"] == pytest.approx(1e-4)
@@ -180,12 +183,12 @@ def test_validation_table_marks_agreement() -> None:
 
 def test_slope_and_instants() -> None:
     ns = np.array([10.0, 20.0, 50.0, 100.0])
-    assert TJ._fit_slope(ns, 3e-4 * ns**1.5) == pytest.approx(1.5)
-    assert math.isnan(TJ._fit_slope(ns[:1], ns[:1]))
-    d = TJ.definition(parse_problem_id("arm-two-walls:N=6")[2])
-    assert TJ.contact_instants(d) == [(0.0, "start"), (1.0, "wall1"), (2.0, "wall2, end")]
-    d = TJ.definition(parse_problem_id("arm-pick-place:N=4")[2])
-    assert TJ.contact_instants(d) == [(0.0, "start, table"), (1.0, "middle"),
+    assert scaling._fit_slope(ns, 3e-4 * ns**1.5) == pytest.approx(1.5)
+    assert math.isnan(scaling._fit_slope(ns[:1], ns[:1]))
+    d = definition(parse_problem_id("arm-two-walls:N=6")[2])
+    assert contact_instants(d) == [(0.0, "start"), (1.0, "wall1"), (2.0, "wall2, end")]
+    d = definition(parse_problem_id("arm-pick-place:N=4")[2])
+    assert contact_instants(d) == [(0.0, "start, table"), (1.0, "middle"),
                                       (2.0, "table, end")]
 
 
@@ -193,7 +196,7 @@ def test_representative_prefers_solved_lowest_f() -> None:
     g = pd.DataFrame({"run_key": ["a", "b", "c"], "solved": [False, True, True],
                       "f": [0.1, 2.0, 1.0], "inf_pr": [1e-9, 1e-9, 1e-9],
                       "x": [[1.0], [1.0], [1.0]]})
-    assert TJ.representative(g)["run_key"] == "c"
+    assert representative(g)["run_key"] == "c"
     g["solved"] = False
     g["inf_pr"] = [1e-3, 1e-8, 1e-2]
-    assert TJ.representative(g)["run_key"] == "b"
+    assert representative(g)["run_key"] == "b"

@@ -15,6 +15,9 @@ import numpy as np
 from robobench.nlp import INF, ProblemDef
 from robobench.problems.registry import register_problem
 
+#: the report reads these as the classic MPCC test set (claim C6 groups problems by tag)
+TEST_SET = ("mpcc-test-set",)
+
 HS071_X = np.array([1.0, 4.74299963, 3.82114998, 1.37940829])
 HS071_F = 17.014017289
 
@@ -71,7 +74,7 @@ def rosenbrock_box() -> ProblemDef:
                       ubx=np.array([0.5, 2.0]), x0=np.array([-1.2, 1.0]), f_best=0.25)
 
 
-@register_problem("mpcc-toy", "mpcc")
+@register_problem("mpcc-toy", "mpcc", tags=TEST_SET)
 def mpcc_toy() -> ProblemDef:
     """min (x-1)^2 + (y-1)^2 s.t. 0 <= x ⟂ y >= 0: degenerate, f* = 1 at (1,0) or (0,1)."""
     x = ca.SX.sym("x", 2)

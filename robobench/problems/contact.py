@@ -208,7 +208,7 @@ def construct_feasible_posture(target: int) -> dict[str, np.ndarray]:
                          choices=(0, 3)),
     "noslip": ParamSpec(int, 0, "1: loaded feet keep their reference footholds", choices=(0, 1)),
     "target": ParamSpec(int, 0, "seed choosing the reachable LF target", low=0),
-})
+}, tags=("posture", "contact"))
 def quadruped_ig_mpcc(support: int = 0, noslip: int = 0, target: int = 0) -> ProblemDef:
     """HyQ posture with the LF foot at a target and contacts chosen by the solver (MPCC)."""
     from robobench.problems.robots import load_robot

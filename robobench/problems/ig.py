@@ -63,7 +63,7 @@ def _numeric(fun: ca.Function, q: np.ndarray) -> np.ndarray:
 @register_problem("arm-ig", "ig", params={
     "robot": ParamSpec(str, "lwr4", "arm model", choices=("lwr4", "panda")),
     "target": _TARGET_PARAM,
-})
+}, tags=("posture",))
 def arm_ig(robot: str = "lwr4", target: int = 0) -> ProblemDef:
     """Arm inverse geometry: closest posture to q_ref placing the tool at a reachable point."""
     from robobench.problems.robots import load_robot
@@ -93,7 +93,8 @@ def arm_ig(robot: str = "lwr4", target: int = 0) -> ProblemDef:
     )
 
 
-@register_problem("quadruped-ig", "ig", params={"target": _TARGET_PARAM})
+@register_problem("quadruped-ig", "ig", params={"target": _TARGET_PARAM},
+                  tags=("posture",))
 def quadruped_ig(target: int = 0) -> ProblemDef:
     """HyQ inverse geometry: the LF foot steps to a target, RF and LH on the ground, RH fixed."""
     from robobench.problems.robots import load_robot

@@ -41,6 +41,9 @@ import numpy as np
 from robobench.nlp import INF, NLP, ProblemDef
 from robobench.problems.registry import register_problem
 
+#: the report reads these as the classic MPCC test set (claim C6 groups problems by tag)
+TEST_SET = ("mpcc-test-set",)
+
 
 # --------------------------------------------------------------------------------------------
 # contact modes
@@ -145,7 +148,7 @@ def _box(V: _Vars, lbx: np.ndarray, width: float, free: float | None = None
 # --------------------------------------------------------------------------------------------
 # bilevel programs from Bard, Facchinei-Jiang-Qi, Dempe
 # --------------------------------------------------------------------------------------------
-@register_problem("mpcc-bard1", "mpcc")
+@register_problem("mpcc-bard1", "mpcc", tags=TEST_SET)
 def bard1() -> ProblemDef:
     """bard1: convex bilevel QP through its lower-level KKT conditions (3 pairs), f* = 17.
 
@@ -164,7 +167,7 @@ def bard1() -> ProblemDef:
                  lo, hi, V.vec(0.0, x=1, l=[3.5, 0, 0]), "Bard 1988; MacMPEC bard1.mod")
 
 
-@register_problem("mpcc-bard3", "mpcc")
+@register_problem("mpcc-bard3", "mpcc", tags=TEST_SET)
 def bard3() -> ProblemDef:
     """bard3: nonconvex bilevel program with a quadratic lower-level constraint, f* = -12.6787.
 
@@ -190,7 +193,7 @@ def bard3() -> ProblemDef:
 _BARD3_SOLUTION = np.array([0.0, 2.0, 1.875, 0.90625, 0.0, 1.25])
 
 
-@register_problem("mpcc-dempe", "mpcc")
+@register_problem("mpcc-dempe", "mpcc", tags=TEST_SET)
 def dempe() -> ProblemDef:
     """dempe: bilevel program whose infimum 28.25 is not attained by the KKT reformulation.
 
@@ -211,7 +214,7 @@ def dempe() -> ProblemDef:
                  note="infimum not attained: w -> infinity")
 
 
-@register_problem("mpcc-desilva", "mpcc")
+@register_problem("mpcc-desilva", "mpcc", tags=TEST_SET)
 def desilva() -> ProblemDef:
     """desilva: two decoupled bilevel programs with ball-constrained followers, f* = -1.
 
@@ -231,7 +234,7 @@ def desilva() -> ProblemDef:
                  V.vec(0.0, x=0.5, y=0.5), "Facchinei, Jiang & Qi 1999 (5); MacMPEC desilva.mod")
 
 
-@register_problem("mpcc-stackelberg1", "mpcc")
+@register_problem("mpcc-stackelberg1", "mpcc", tags=TEST_SET)
 def stackelberg1() -> ProblemDef:
     """stackelberg1: Stackelberg leader-follower game, f* = -9800/3 ~ -3266.67.
 
@@ -249,7 +252,7 @@ def stackelberg1() -> ProblemDef:
                  V.vec(0.0, x=280 / 3, y=80 / 3), "Facchinei, Jiang & Qi 1999 (6); MacMPEC")
 
 
-@register_problem("mpcc-nash1", "mpcc")
+@register_problem("mpcc-nash1", "mpcc", tags=TEST_SET)
 def nash1() -> ProblemDef:
     """nash1: find a two-player Nash equilibrium closest to a leader's choice, f* = 0.
 
@@ -271,7 +274,7 @@ def nash1() -> ProblemDef:
                  V.vec(0.0, x=[5, 9], y=[5, 9]), "Facchinei, Jiang & Qi 1999 (9); MacMPEC")
 
 
-@register_problem("mpcc-gauvin", "mpcc")
+@register_problem("mpcc-gauvin", "mpcc", tags=TEST_SET)
 def gauvin() -> ProblemDef:
     """gauvin: bilevel program with a box-constrained follower written as an MCP, f* = 20.
 
@@ -293,7 +296,7 @@ def gauvin() -> ProblemDef:
 # --------------------------------------------------------------------------------------------
 # small MPCCs on degeneracy and stationarity concepts
 # --------------------------------------------------------------------------------------------
-@register_problem("mpcc-ralph1", "mpcc")
+@register_problem("mpcc-ralph1", "mpcc", tags=TEST_SET)
 def ralph1() -> ProblemDef:
     """ralph1: LPEC that is B-stationary but not strongly stationary at its solution, f* = 0.
 
@@ -307,7 +310,7 @@ def ralph1() -> ProblemDef:
                  V.vec(0.0), V.vec(2.0), V.vec(0.0), "D. Ralph; MacMPEC ralph1.mod")
 
 
-@register_problem("mpcc-ralph2", "mpcc")
+@register_problem("mpcc-ralph2", "mpcc", tags=TEST_SET)
 def ralph2() -> ProblemDef:
     """ralph2: indefinite QPEC, the origin is the solution but not a local minimiser of the NLP
     without complementarity, f* = 0.
@@ -321,7 +324,7 @@ def ralph2() -> ProblemDef:
                  V.vec(0.0), V.vec(2.0), V.vec(0.0), "D. Ralph; MacMPEC ralph2.mod")
 
 
-@register_problem("mpcc-scholtes1", "mpcc")
+@register_problem("mpcc-scholtes1", "mpcc", tags=TEST_SET)
 def scholtes1() -> ProblemDef:
     """scholtes1: nonlinear complementarity with exponentials, f* = 2 at (0, 2.5, 0).
 
@@ -339,7 +342,7 @@ def scholtes1() -> ProblemDef:
                  "Scholtes 2001; MacMPEC scholtes1.mod")
 
 
-@register_problem("mpcc-scholtes2", "mpcc")
+@register_problem("mpcc-scholtes2", "mpcc", tags=TEST_SET)
 def scholtes2() -> ProblemDef:
     """scholtes2: as scholtes1 with another objective; the solution is biactive, f* = 15.
 
@@ -356,7 +359,7 @@ def scholtes2() -> ProblemDef:
                  "Scholtes 2001; MacMPEC scholtes2.mod")
 
 
-@register_problem("mpcc-scholtes3", "mpcc")
+@register_problem("mpcc-scholtes3", "mpcc", tags=TEST_SET)
 def scholtes3() -> ProblemDef:
     """scholtes3: min ((x1-1)^2 + (x2-1)^2)/2, 0 <= x1 ⟂ x2 >= 0; two global solutions, f* = 0.5.
 
@@ -369,7 +372,7 @@ def scholtes3() -> ProblemDef:
                  V.vec(0.0), V.vec(2.0), np.array([1.0, 0.0]), "Scholtes 2001; MacMPEC")
 
 
-@register_problem("mpcc-scholtes4", "mpcc")
+@register_problem("mpcc-scholtes4", "mpcc", tags=TEST_SET)
 def scholtes4() -> ProblemDef:
     """scholtes4: LPEC whose solution (origin) violates MPCC-LICQ, f* = 0.
 
@@ -387,7 +390,7 @@ def scholtes4() -> ProblemDef:
                  macmpec_f=-3.07336e-7)
 
 
-@register_problem("mpcc-scholtes5", "mpcc")
+@register_problem("mpcc-scholtes5", "mpcc", tags=TEST_SET)
 def scholtes5() -> ProblemDef:
     """scholtes5: one variable complementary to two others, f* = 1 at (1, 2, 0).
 
@@ -410,19 +413,19 @@ def _kth(name: str, f_of: Any, f_best: float, sol: Sequence[float], doc: str) ->
                  f"MacMPEC {name}.mod (simple MPEC); {doc}")
 
 
-@register_problem("mpcc-kth1", "mpcc")
+@register_problem("mpcc-kth1", "mpcc", tags=TEST_SET)
 def kth1() -> ProblemDef:
     """kth1: min z1 + z2, 0 <= z1 ⟂ z2 >= 0; biactive solution (0, 0), f* = 0 (MacMPEC)."""
     return _kth("kth1", lambda a, b: a + b, 0.0, [0, 0], "biactive solution")
 
 
-@register_problem("mpcc-kth2", "mpcc")
+@register_problem("mpcc-kth2", "mpcc", tags=TEST_SET)
 def kth2() -> ProblemDef:
     """kth2: min z1 + (z2-1)^2, 0 <= z1 ⟂ z2 >= 0; solution (0, 1), f* = 0 (MacMPEC)."""
     return _kth("kth2", lambda a, b: a + (b - 1) ** 2, 0.0, [0, 1], "nondegenerate solution")
 
 
-@register_problem("mpcc-kth3", "mpcc")
+@register_problem("mpcc-kth3", "mpcc", tags=TEST_SET)
 def kth3() -> ProblemDef:
     """kth3: min (z1-1)^2/2 + (z2-1)^2, 0 <= z1 ⟂ z2 >= 0; global (0, 1), f* = 0.5 (MacMPEC);
     the other branch's (1, 0) is a local solution with f = 1."""
@@ -430,7 +433,7 @@ def kth3() -> ProblemDef:
                 "a local solution (1, 0) with f = 1")
 
 
-@register_problem("mpcc-jr1", "mpcc")
+@register_problem("mpcc-jr1", "mpcc", tags=TEST_SET)
 def jr1() -> ProblemDef:
     """jr1: min (z1-1)^2 + z2^2, 0 <= z2 - z1 ⟂ z2 >= 0; f* = 0.5 at (0.5, 0.5).
 
@@ -445,7 +448,7 @@ def jr1() -> ProblemDef:
                  "Jiang & Ralph 2000; MacMPEC jr1.mod")
 
 
-@register_problem("mpcc-jr2", "mpcc")
+@register_problem("mpcc-jr2", "mpcc", tags=TEST_SET)
 def jr2() -> ProblemDef:
     """jr2: min (z2-1)^2 + z1^2, 0 <= z2 - z1 ⟂ z2 >= 0; f* = 0.5 at (0.5, 0.5); the origin is
     a spurious M-stationary point (multipliers 0 and -2) that relaxation methods can reach.
@@ -468,37 +471,37 @@ def _scale(name: str, f_of: Any, f_best: float, sol: Sequence[float]) -> Problem
                  f"MacMPEC {name}.mod (badly scaled variant of 0 <= x1 ⟂ x2 >= 0, a = 100)")
 
 
-@register_problem("mpcc-scale1", "mpcc")
+@register_problem("mpcc-scale1", "mpcc", tags=TEST_SET)
 def scale1() -> ProblemDef:
     """scale1: min (100 x1 - 1)^2 + (x2-1)^2, 0 <= x1 ⟂ x2 >= 0; f* = 1 at (0, 1) or (0.01, 0)."""
     return _scale("scale1", lambda a, b, s: (s * a - 1) ** 2 + (b - 1) ** 2, 1.0, [0, 1])
 
 
-@register_problem("mpcc-scale2", "mpcc")
+@register_problem("mpcc-scale2", "mpcc", tags=TEST_SET)
 def scale2() -> ProblemDef:
     """scale2: min 100 (x1-1)^2 + (x2-1)^2, 0 <= x1 ⟂ x2 >= 0; f* = 1 at (1, 0)."""
     return _scale("scale2", lambda a, b, s: s * (a - 1) ** 2 + (b - 1) ** 2, 1.0, [1, 0])
 
 
-@register_problem("mpcc-scale3", "mpcc")
+@register_problem("mpcc-scale3", "mpcc", tags=TEST_SET)
 def scale3() -> ProblemDef:
     """scale3: min (100 x1 - 1)^2 + 100 (x2-1)^2, 0 <= x1 ⟂ x2 >= 0; f* = 1 at (0, 1)."""
     return _scale("scale3", lambda a, b, s: (s * a - 1) ** 2 + s * (b - 1) ** 2, 1.0, [0, 1])
 
 
-@register_problem("mpcc-scale4", "mpcc")
+@register_problem("mpcc-scale4", "mpcc", tags=TEST_SET)
 def scale4() -> ProblemDef:
     """scale4: min (100 x1 - 1)^2 + (100 x2 - 1)^2, 0 <= x1 ⟂ x2 >= 0; f* = 1 at (0, 0.01)."""
     return _scale("scale4", lambda a, b, s: (s * a - 1) ** 2 + (s * b - 1) ** 2, 1.0, [0, 0.01])
 
 
-@register_problem("mpcc-scale5", "mpcc")
+@register_problem("mpcc-scale5", "mpcc", tags=TEST_SET)
 def scale5() -> ProblemDef:
     """scale5: min 100 (x1-1)^2 + 100 (x2-1)^2, 0 <= x1 ⟂ x2 >= 0; f* = 100 at (1, 0)."""
     return _scale("scale5", lambda a, b, s: s * (a - 1) ** 2 + s * (b - 1) ** 2, 100.0, [1, 0])
 
 
-@register_problem("mpcc-df1", "mpcc")
+@register_problem("mpcc-df1", "mpcc", tags=TEST_SET)
 def df1() -> ProblemDef:
     """df1: nonlinear complementarity with extra inequality constraints, f* = 0 at (1, 0).
 
@@ -535,7 +538,7 @@ def _lpcc(name: str, V: _Vars, f: ca.SX, cons: list, n_pairs: int, f_best: float
                  _FLOUDAS + f"{name}.mod" + (f"; {note}" if note else ""))
 
 
-@register_problem("mpcc-ex9.1.1", "mpcc")
+@register_problem("mpcc-ex9.1.1", "mpcc", tags=TEST_SET)
 def ex9_1_1() -> ProblemDef:
     """ex9.1.1: bilevel LP (Clark & Westerberg 1990; Floudas et al. 9.2.2), f* = -13.
 
@@ -551,7 +554,7 @@ def ex9_1_1() -> ProblemDef:
                  free=("y1", "y2"), note="kt2 kept as published")
 
 
-@register_problem("mpcc-ex9.1.2", "mpcc")
+@register_problem("mpcc-ex9.1.2", "mpcc", tags=TEST_SET)
 def ex9_1_2() -> ProblemDef:
     """ex9.1.2: bilevel LP (Liu & Hart 1994; Floudas et al. 9.2.3), f* = -16 (continuous y).
 
@@ -568,7 +571,7 @@ def ex9_1_2() -> ProblemDef:
                  note="y relaxed from binary to continuous; MacMPEC f = -6.25 for binary y")
 
 
-@register_problem("mpcc-ex9.1.3", "mpcc")
+@register_problem("mpcc-ex9.1.3", "mpcc", tags=TEST_SET)
 def ex9_1_3() -> ProblemDef:
     """ex9.1.3: bilevel LP with three free lower-level multipliers mu, f* = -29.2.
 
@@ -588,7 +591,7 @@ def ex9_1_3() -> ProblemDef:
     return _lpcc("ex9.1.3", V, f, cons, 6, -29.2, 10.0, free=("mu",))
 
 
-@register_problem("mpcc-ex9.1.4", "mpcc")
+@register_problem("mpcc-ex9.1.4", "mpcc", tags=TEST_SET)
 def ex9_1_4() -> ProblemDef:
     """ex9.1.4: bilevel LP in two variables (Floudas et al. ch. 9, MacMPEC), f* = -37."""
     V = _Vars(x=1, y=1, s=4, l=4)
@@ -598,7 +601,7 @@ def ex9_1_4() -> ProblemDef:
     return _lpcc("ex9.1.4", V, x - 4 * y, cons, 4, -37.0, 30.0)
 
 
-@register_problem("mpcc-ex9.1.5", "mpcc")
+@register_problem("mpcc-ex9.1.5", "mpcc", tags=TEST_SET)
 def ex9_1_5() -> ProblemDef:
     """ex9.1.5: bilevel LP with a two-variable follower (Floudas et al. ch. 9), f* = -1."""
     V = _Vars(x=1, y1=1, y2=1, s=5, l=5)
@@ -609,7 +612,7 @@ def ex9_1_5() -> ProblemDef:
     return _lpcc("ex9.1.5", V, -x + 10 * y1 - y2, cons, 5, -1.0, 3.0)
 
 
-@register_problem("mpcc-ex9.1.6", "mpcc")
+@register_problem("mpcc-ex9.1.6", "mpcc", tags=TEST_SET)
 def ex9_1_6() -> ProblemDef:
     """ex9.1.6: bilevel LP over a pentagon (Floudas et al. ch. 9, MacMPEC), f* = -49."""
     V = _Vars(x=1, y=1, s=6, l=6)
@@ -620,7 +623,7 @@ def ex9_1_6() -> ProblemDef:
     return _lpcc("ex9.1.6", V, -x - 3 * y, cons, 6, -49.0, 40.0)
 
 
-@register_problem("mpcc-ex9.1.7", "mpcc")
+@register_problem("mpcc-ex9.1.7", "mpcc", tags=TEST_SET)
 def ex9_1_7() -> ProblemDef:
     """ex9.1.7: bilevel LP, two leader and three follower variables (Floudas et al.), f* = -26."""
     V = _Vars(x=2, y=3, s=6, l=6)
@@ -635,7 +638,7 @@ def ex9_1_7() -> ProblemDef:
     return _lpcc("ex9.1.7", V, f, cons, 6, -26.0, 10.0)
 
 
-@register_problem("mpcc-ex9.1.8", "mpcc")
+@register_problem("mpcc-ex9.1.8", "mpcc", tags=TEST_SET)
 def ex9_1_8() -> ProblemDef:
     """ex9.1.8: bilevel LP with a leader constraint x1 + x2 <= 2 (Floudas et al.), f* = -3.25.
 
@@ -651,7 +654,7 @@ def ex9_1_8() -> ProblemDef:
                  5.0)
 
 
-@register_problem("mpcc-ex9.1.9", "mpcc")
+@register_problem("mpcc-ex9.1.9", "mpcc", tags=TEST_SET)
 def ex9_1_9() -> ProblemDef:
     """ex9.1.9: bilevel LP (Floudas et al. ch. 9, MacMPEC), f* = 28/9 ~ 3.11111."""
     V = _Vars(x=1, y=1, s=5, l=5)

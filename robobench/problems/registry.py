@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import functools
 import importlib
+import re
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -69,20 +70,45 @@ class ProblemSpec:
     builder: Callable[..., ProblemDef]
     params: dict[str, ParamSpec] = field(default_factory=dict)
     doc: str = ""
+    #: what kind of problem this is, for readers of the store (PROBLEM_TAGS)
+    tags: tuple[str, ...] = ()
+
+
+#: the tags the built-in problems and report sections use, and what each promises. The report
+#: finds the problems of a section by tag (docs/extending.md), so a new problem joins a
+#: section by declaring one; a plugin may use a tag of its own for a section of its own
+PROBLEM_TAGS: dict[str, str] = {
+    "posture": "a solution is a robot posture (x holds the configuration): drawn in 3D",
+    "trajectory": "a solution is an arm motion by collocation (ProblemDef.info['robot'] and "
+                  "the collocation layout): end-effector path, contact forces, stick figures",
+    "contact": "contacts modelled as complementarity pairs on a robot",
+    "mpcc-test-set": "a classic MPCC test problem (MacMPEC and the like)",
+    "same-optimum": "smooth, with one optimum every solver should reach (validation, C7)",
+    "scaling": "its runs at several collocation sizes N are compared against N",
+}
 
 
 _PROBLEMS: dict[str, ProblemSpec] = {}
 _loaded = False
 
 
-def register_problem(name: str, family: str, params: dict[str, ParamSpec] | None = None
+def register_problem(name: str, family: str, params: dict[str, ParamSpec] | None = None,
+                     tags: tuple[str, ...] = ()
                      ) -> Callable[[Callable[..., ProblemDef]], Callable[..., ProblemDef]]:
-    """Decorator: register ``builder(**params) -> ProblemDef`` under ``name``."""
+    """Decorator: register ``builder(**params) -> ProblemDef`` under ``name``.
+
+    ``tags`` (PROBLEM_TAGS lists the built-in ones) say what kind of problem it is, so that
+    readers such as the report pick its runs by kind rather than by a list of names.
+    """
+    bad = [t for t in tags if not re.fullmatch(r"[a-z0-9][a-z0-9-]*", t)]
+    if bad:
+        raise ValueError(f"problem {name!r}: tag(s) {bad} are not lower-case words joined by "
+                         f"hyphens")
 
     def deco(builder: Callable[..., ProblemDef]) -> Callable[..., ProblemDef]:
         doc = (builder.__doc__ or "").strip().splitlines()
         _PROBLEMS[name] = ProblemSpec(name, family, builder, dict(params or {}),
-                                      doc[0] if doc else "")
+                                      doc[0] if doc else "", tuple(tags))
         return builder
 
     return deco
@@ -100,6 +126,21 @@ def _load_families() -> None:
 def problem_names() -> list[str]:
     _load_families()
     return sorted(_PROBLEMS)
+
+
+def problem_tags(name: str) -> tuple[str, ...]:
+    """The tags of a registered problem name; () for a name the registry does not know (a
+    store outlives renamed problems, and holds problems of plugins not loaded here)."""
+    _load_families()
+    spec = _PROBLEMS.get(name)
+    return spec.tags if spec is not None else ()
+
+
+def problems_with_tag(tag: str) -> list[str]:
+    """Registered problem names carrying ``tag``, in registration order (family modules in
+    FAMILY_MODULES order, then problems in their module's order)."""
+    _load_families()
+    return [name for name, spec in _PROBLEMS.items() if tag in spec.tags]
 
 
 def get_problem_spec(name: str) -> ProblemSpec:

@@ -106,7 +106,7 @@ def _sq(u: Any) -> Any:
     "N": ParamSpec(int, 10, "collocation intervals", low=1, high=2000),
     "T": ParamSpec(float, 1.0, "horizon (s)", low=1e-3, high=1e3),
     "poly": POLY_PARAM,
-})
+}, tags=("same-optimum",))
 def block_1d(N: int = 10, T: float = 1.0, poly: str = "standard") -> ProblemDef:
     """Unit mass, min ∫u², x 0 -> 1 rest to rest: J* = 12/T³ exactly for every N."""
     ocp = OCP(nq=1, nu=1, T=T, running_cost=lambda q, v, u, t: _sq(u), q0=[0.0], v0=[0.0],
@@ -131,7 +131,7 @@ def cartpole_dynamics(q: Any, v: Any, u: Any) -> Any:
     "N": ParamSpec(int, 25, "collocation intervals", low=1, high=2000),
     "T": ParamSpec(float, 2.0, "horizon (s)", low=0.5, high=20.0),
     "poly": POLY_PARAM,
-})
+}, tags=("same-optimum",))
 def cartpole_swingup(N: int = 25, T: float = 2.0, poly: str = "standard") -> ProblemDef:
     """Kelly's cart-pole swing-up, min ∫u² (J ≈ 58.81 on his branch as N grows)."""
     cp = CARTPOLE
@@ -211,7 +211,7 @@ ROBOT_PARAM = ParamSpec(str, "lwr4", "7-DoF arm", choices=("lwr4", "panda"))
     "N": ParamSpec(int, 10, "collocation intervals", low=1, high=500),
     "T": ParamSpec(float, 1.0, "horizon (s)", low=0.1, high=20.0),
     "poly": POLY_PARAM,
-})
+}, tags=("trajectory", "same-optimum", "scaling"))
 def arm_reach(robot: str = "lwr4", N: int = 10, T: float = 1.0,
               poly: str = "standard") -> ProblemDef:
     """Kinematic arm, rest at q_ref, end effector at FK(q_ref + REACH_DELTA) at T."""
@@ -268,7 +268,8 @@ CONTACT_PARAMS = {
 }
 
 
-@register_problem("arm-two-walls", "traj", params=CONTACT_PARAMS)
+@register_problem("arm-two-walls", "traj", params=CONTACT_PARAMS,
+                  tags=("trajectory", "contact", "scaling"))
 def arm_two_walls(robot: str = "lwr4", N: int = 10, T: float = 2.0, friction: str = "none",
                   force: float = 10.0, poly: str = "standard") -> ProblemDef:
     """lwr4 touches wall 1 at T/2 and wall 2 at T with a prescribed force (study's Motion 1)."""
@@ -289,7 +290,8 @@ def arm_two_walls(robot: str = "lwr4", N: int = 10, T: float = 2.0, friction: st
         "contact_times": {"wall1": T / 2, "wall2": T}})
 
 
-@register_problem("arm-pick-place", "traj", params=CONTACT_PARAMS)
+@register_problem("arm-pick-place", "traj", params=CONTACT_PARAMS,
+                  tags=("trajectory", "contact"))
 def arm_pick_place(robot: str = "lwr4", N: int = 10, T: float = 2.0, friction: str = "none",
                    force: float = 10.0, poly: str = "standard") -> ProblemDef:
     """lwr4 on the table at 0 and T (prescribed force), lifts, places (study's Motion 2)."""

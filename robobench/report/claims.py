@@ -11,14 +11,23 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
-import numpy as np
 import pandas as pd
 
-from robobench.report.build import ReportContext, register_section
+from robobench.problems.registry import problem_tags
 
-IG = ("arm-ig", "quadruped-ig")
-SMOOTH_TRAJ = ("block-1d", "cartpole-swingup", "arm-reach")
+#: the family of the chapter-3 inverse-geometry problems (claims C1-C5)
+IG_FAMILY = "ig"
 AGREE_RTOL = 1e-6
+
+
+def _tagged(df: pd.DataFrame, tag: str) -> pd.Series:
+    """Rows whose problem carries ``tag`` (problems.registry.PROBLEM_TAGS)."""
+    names = {n for n in df["problem_name"].unique() if tag in problem_tags(n)}
+    return df["problem_name"].isin(names)
+
+
+def _ig(df: pd.DataFrame) -> pd.Series:
+    return df["family"] == IG_FAMILY
 
 
 @dataclass
@@ -77,7 +86,7 @@ def _fmt(t: pd.DataFrame, key: str) -> str:
 
 
 def c1(df: pd.DataFrame) -> Verdict:
-    d = df[(df["start"] == "random") & df["problem_name"].isin(IG)]
+    d = df[(df["start"] == "random") & _ig(df)]
     t = _ranking(d, "solver")
     best = _best(t, "solver")
     flags = [b in ("ipopt", "casadi-ipopt") for b in best.values()]
@@ -89,7 +98,7 @@ def c1(df: pd.DataFrame) -> Verdict:
 
 
 def c2(df: pd.DataFrame) -> Verdict:
-    d = df[(df["start"] == "warm") & df["problem_name"].isin(IG) & (df["study"] != "ch3-inner")
+    d = df[(df["start"] == "warm") & _ig(df) & (df["study"] != "ch3-inner")
            & (df["study"] != "ch3-warm-strategy")]
     t = _ranking(d, "config")
     best = _best(t, "config", ("median_n_grad", "rate"))
@@ -103,7 +112,7 @@ def c2(df: pd.DataFrame) -> Verdict:
 
 def c3(df: pd.DataFrame) -> Verdict:
     flags, ev = [], []
-    for prob in IG:
+    for prob in sorted(df.loc[_ig(df), "problem_name"].unique()):
         cold = df[(df["start"] == "random") & (df["problem_name"] == prob)
                   & (df["solver"] == "ipopt")]
         for warm in ("primal", "primal-dual"):
@@ -150,9 +159,10 @@ def c5(df: pd.DataFrame) -> Verdict:
 def c6(df: pd.DataFrame) -> Verdict:
     d = df[df["n_comp"] > 0]
     flags, ev = [], []
-    groups = {"classic MPCC set": d[d["problem_name"].str.startswith("mpcc-")],
-              "quadruped contact": d[d["problem_name"].str.startswith("quadruped")],
-              "arm contact trajectories": d[d["problem_name"].str.startswith("arm-")]}
+    groups = {"classic MPCC set": d[_tagged(d, "mpcc-test-set")]}
+    contact = d[_tagged(d, "contact")]
+    for robot, g in contact.groupby("robot", sort=True):
+        groups[f"contact problems ({robot or 'no robot'})"] = g
     for label, g in groups.items():
         pe = g[g["formulation"] == "product-eq"]
         if pe.empty or "al" not in set(pe["solver"]):
@@ -172,7 +182,7 @@ def c6(df: pd.DataFrame) -> Verdict:
 
 
 def c7(df: pd.DataFrame) -> Verdict:
-    d = df[df["problem_name"].isin(SMOOTH_TRAJ) & (df["disturbance"] == 0)]
+    d = df[_tagged(df, "same-optimum") & (df["disturbance"] == 0)]
     flags, ev = [], []
     for prob, g in d.groupby("problem"):
         ok = g[g["verified"]]
@@ -199,22 +209,3 @@ CLAIMS: tuple[Callable[[pd.DataFrame], Verdict], ...] = (c1, c2, c3, c4, c5, c6,
 
 def verdicts(df: pd.DataFrame) -> list[Verdict]:
     return [rule(df) for rule in CLAIMS]
-
-
-def section_claims(ctx: ReportContext) -> str | None:
-    df = ctx.runs
-    if df.empty:
-        return None
-    rows = []
-    for v in verdicts(df):
-        rows.append({"claim": v.claim, "verdict": v.verdict, "rule": v.rule,
-                     "measured": v.evidence or "-", "reproduce with": v.command})
-    table = pd.DataFrame(rows)
-    n = int(np.sum([x != "no data" for x in table["verdict"]]))
-    return (ctx.note(f"{n} of {len(table)} claims have data in this store. Verdicts are computed "
-                     "from the stored runs by the rule shown; every success is a verified one.")
-            + ctx.table(table, "The study's claims against what was measured here.",
-                        csv_name="claims"))
-
-
-register_section("claims", section_claims, title="The study's claims, measured", order=150)

@@ -1,16 +1,16 @@
 """``robobench plot RUN_KEY``: the picture of one stored run, drawn from the store alone.
 
-What is drawn depends on the problem, because each kind of problem has its own natural
-picture (the same ones the report uses, trajectories.py):
+What is drawn depends on the problem's tags, because each kind of problem has its own natural
+picture (the same ones the report uses, robotfigs.py):
 
-- an arm trajectory problem (arm-two-walls, arm-pick-place, arm-reach): end-effector x, y, z
-  and the contact forces against time, with the arm at the contact instants in 3D;
-- an inverse-geometry problem (arm-ig, quadruped-ig, quadruped-ig-mpcc): the posture in 3D;
+- a problem tagged ``trajectory`` (arm-two-walls, arm-pick-place, arm-reach): end-effector
+  x, y, z and the contact forces against time, with the arm at the contact instants in 3D;
+- a problem tagged ``posture`` (arm-ig, quadruped-ig, quadruped-ig-mpcc): the posture in 3D;
 - anything else, or a run without a stored solution: its convergence (f, inf_pr, inf_du
   against cumulative gradient evaluations, from the stored trace).
 
 Bad input (no store, unknown or ambiguous key, nothing to draw, unwritable output) raises
-:class:`~robobench.solvers.base.BadInput` with one line; the CLI turns it into exit code 2.
+:class:`~robobench.errors.BadInput` with one line; the CLI turns it into exit code 2.
 """
 
 from __future__ import annotations
@@ -29,9 +29,6 @@ from robobench.report import figures as F
 
 #: a key prefix shorter than this is refused: it would match by accident as the store grows
 MIN_PREFIX = 6
-#: problems drawn as trajectories / as postures
-TRAJECTORY_KINDS = ("arm-two-walls", "arm-pick-place", "arm-reach")
-POSTURE_KINDS = ("arm-ig", "quadruped-ig", "quadruped-ig-mpcc")
 
 
 def resolve_key(store: Store, key: str) -> str:
@@ -101,23 +98,27 @@ def convergence_run_figure(run: Mapping[str, Any], trace: pd.DataFrame) -> Figur
 
 
 def _figure_for(run: Mapping[str, Any], trace: pd.DataFrame) -> tuple[Figure | None, str]:
-    """The figure of a run and what it shows (for the message when there is none)."""
-    from robobench.report import trajectories as TJ
+    """The figure of a run and what it shows (for the message when there is none): by the
+    problem's tags (``trajectory``, ``posture``), else its convergence."""
+    from robobench.problems.registry import problem_tags
+    from robobench.report import rebuild as RB
+    from robobench.report import robotfigs as RF
 
     name = str(run.get("problem_name") or str(run.get("problem", "")).partition(":")[0])
-    title = (f"run {run['run_key']} — {TJ._short_problem(str(run['problem']))}\n"
-             f"{TJ.run_summary(run)}")
-    if TJ.solution(run) is not None and name in TRAJECTORY_KINDS + POSTURE_KINDS:
+    tags = problem_tags(name)
+    title = (f"run {run['run_key']} — {RB.short_problem(str(run['problem']))}\n"
+             f"{RB.run_summary(run)}")
+    if RB.solution(run) is not None and ("trajectory" in tags or "posture" in tags):
         try:
-            d = TJ.definition(str(run["problem"]))
+            d = RB.definition(str(run["problem"]))
         except BadInput as exc:
             raise BadInput(f"run {run['run_key']}: cannot rebuild its problem: {exc}") from None
-        if name in TRAJECTORY_KINDS:
-            fig = TJ.trajectory_figure(run, d, title)
+        if "trajectory" in tags:
+            fig = RF.trajectory_figure(run, d, title)
             if fig is not None:
                 return fig, "trajectory"
         else:
-            fig = TJ.posture_figure([run], [d], [""])
+            fig = RF.posture_figure([run], [d], [""])
             if fig is not None:
                 fig.suptitle(title, fontsize=9)
                 return fig, "posture"

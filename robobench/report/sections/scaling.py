@@ -1,0 +1,147 @@
+"""Scaling: wall time, iterations and time per iteration against the number of collocation
+intervals N (log-log), with fitted slopes. Runs of the ``scaling`` study, and of problems
+tagged ``scaling`` at several N in any study."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+from matplotlib.lines import Line2D
+from matplotlib.ticker import FixedFormatter, FixedLocator, NullFormatter
+
+from robobench.report import figures as F
+from robobench.report import tables as T
+from robobench.report.context import ReportContext
+from robobench.report.rebuild import n_of, short_problem, without_param
+from robobench.report.registry import register_section
+
+
+def _slope_text(s: float) -> str:
+    """A slope to two decimals ('0.00', not '6.37e-16', for a flat line)."""
+    return "—" if not np.isfinite(s) else f"{s + 0.0:.2f}".replace("-0.00", "0.00")
+
+
+def _fit_slope(ns: np.ndarray, vals: np.ndarray) -> float:
+    """Least-squares slope of log(value) against log(N) (NaN with fewer than two points)."""
+    ok = np.isfinite(ns) & np.isfinite(vals) & (ns > 0) & (vals > 0)
+    if np.unique(ns[ok]).size < 2:
+        return math.nan
+    return float(np.polyfit(np.log(ns[ok]), np.log(vals[ok]), 1)[0])
+
+
+def scaling_table(df: pd.DataFrame) -> pd.DataFrame:
+    """Per (problem without N, formulation, config) and N: run counts and the medians of wall
+    time, iterations (AL: inner iterations, the ones that cost a linear solve) and time per
+    iteration over solved runs (over all runs where none is solved, flagged)."""
+    rows = []
+    for (base, form, cfg, n), g in df.groupby(["base", "formulation", "config", "N"]):
+        ok = g[g["solved"]]
+        use = ok if len(ok) else g
+        rows.append((base, form, cfg, n, int(len(ok)), int(len(g)), bool(len(ok)),
+                     float(use["wall_time"].median()), float(use["iters"].median()),
+                     float((use["wall_time"] / use["iters"]).median())))
+    return pd.DataFrame(rows, columns=["problem", "formulation", "config", "N", "solved",
+                                       "runs", "from_solved", "wall_time", "iterations",
+                                       "time_per_iteration"])
+
+
+def section_scaling(ctx: ReportContext) -> str | None:
+    """Cost against the number of collocation intervals N, log-log, with fitted slopes."""
+    r = ctx.runs
+    tagged = set(ctx.tagged("scaling")["run_key"])
+    df = r[((r["study"] == "scaling") | r["run_key"].isin(tagged))
+           & (r["start"] != "warm")].copy()
+    df["N"] = [n_of(p) for p in df["problem"]]
+    df = df[np.isfinite(df["N"])]
+    if df.empty:
+        return None
+    df["base"] = [without_param(p, "N") for p in df["problem"]]
+    inner = pd.to_numeric(df["inner_iterations"], errors="coerce").fillna(0.0)
+    df["iters"] = np.where(inner > 0, inner, df["iterations"]).astype(float)
+    df.loc[df["iters"] <= 0, "iters"] = np.nan
+    counts = df.groupby(["base", "formulation", "config"])["N"].nunique()
+    keep = counts[counts >= 2].index
+    df = df.set_index(["base", "formulation", "config"]).loc[keep].reset_index()
+    if df.empty:
+        return None
+    tab = scaling_table(df)
+    groups = list(tab.groupby(["problem", "formulation", "config"], sort=True))
+    multi_form = tab["formulation"].nunique() > 1
+    bases = sorted(tab["problem"].unique())
+    markers = dict(zip(bases, "osD^v<>ph*", strict=False))
+    styles = dict(zip(bases, ["-", "--", "-.", ":"] * 3, strict=False))
+    fig, axes = F._grid(3, 3, 3.6)
+    metrics = (("wall_time", "wall time (s)"), ("iterations", "iterations"),
+               ("time_per_iteration", "time per iteration (s)"))
+    slopes = []
+    handles: list[Line2D] = []
+    for (base, form, cfg), g in groups:
+        g = g.sort_values("N")
+        label = f"{cfg} — {short_problem(base)}" + (f" [{form}]" if multi_form else "")
+        color = ctx.colors.get(cfg, "#555555")
+        s = []
+        for ax, (col, _) in zip(axes, metrics, strict=True):
+            ns, vs = g["N"].to_numpy(float), g[col].to_numpy(float)
+            ax.plot(ns, vs, ls=styles.get(base, "-"), color=color, lw=1.4)
+            full = g["from_solved"].to_numpy(bool)
+            ax.plot(ns[full], vs[full], markers.get(base, "o"), color=color, ms=5)
+            ax.plot(ns[~full], vs[~full], markers.get(base, "o"), color=color, ms=5,
+                    mfc="white")
+            s.append(_fit_slope(ns, vs))
+        slopes.append((short_problem(base), form, cfg,
+                       ", ".join(f"{int(n)}" for n in g["N"]), *s,
+                       f"{int(g['solved'].sum())}/{int(g['runs'].sum())}"))
+        handles.append(Line2D([], [], color=color, ls=styles.get(base, "-"),
+                              marker=markers.get(base, "o"), label=F._short(label, 60)))
+    all_n = sorted({int(n) for n in tab["N"]})
+    for ax, (_, lab) in zip(axes, metrics, strict=True):
+        F._log(ax)
+        F._log(ax, "x")
+        # ticks at the N values run, plainly labelled (a FixedLocator, not a NullLocator,
+        # so figures.save_figure does not add minor log labels on a short axis)
+        ax.xaxis.set_major_locator(FixedLocator(all_n))
+        ax.xaxis.set_major_formatter(FixedFormatter([str(n) for n in all_n]))
+        ax.xaxis.set_minor_locator(FixedLocator([]))
+        ax.xaxis.set_minor_formatter(NullFormatter())
+        ax.set_xlabel("collocation intervals N", fontsize=8)
+        ax.set_ylabel(lab, fontsize=8)
+        ax.grid(alpha=0.3, which="both")
+        ax.set_title(lab, fontsize=9)
+    fig.legend(handles=handles, loc="outside lower center", ncols=min(3, len(handles)),
+               fontsize=7.5, frameon=False)
+    slope_df = pd.DataFrame(slopes, columns=["problem", "formulation", "config", "N values",
+                                             "slope wall time", "slope iterations",
+                                             "slope time/iteration", "solved"])
+    fits = "; ".join(f"{c} on {p}: time/iteration ∝ N^{_slope_text(s)}"
+                     for p, _, c, _, _, _, s, _ in slopes[:8])
+    more = f" (and {len(slopes) - 8} more in the table)" if len(slopes) > 8 else ""
+    cap = (f"Cost against the number of collocation intervals N (log-log), one line per "
+           f"solver config (colour) and problem (marker, line style): median wall time, "
+           f"median iterations (for the augmented Lagrangian its inner iterations, each of "
+           f"which solves a linear system) and median time per iteration over solved runs; "
+           f"hollow markers: no run solved at that N (median over all its runs). Fitted "
+           f"slopes of time per iteration (1: linear in N, the banded collocation Jacobian): "
+           f"{fits}{more}.")
+    n_runs = int(tab["runs"].sum())
+    body = ctx.figure(fig, "scaling", cap, n_runs)
+    disp = slope_df.copy()
+    for c in ("slope wall time", "slope iterations", "slope time/iteration"):
+        disp[c] = [_slope_text(v) for v in disp[c]]
+    body += ctx.table(disp, "Least-squares slopes of log(metric) against log(N) per group "
+                      "(medians at each N as in the figure).", csv_name="scaling-slopes",
+                      csv_frame=slope_df)
+    disp_t = tab.copy()
+    disp_t["wall_time"] = [T.fmt_time(v) for v in tab["wall_time"]]
+    disp_t["time_per_iteration"] = [T.fmt_time(v) for v in tab["time_per_iteration"]]
+    disp_t["iterations"] = [T.fmt_count(v) for v in tab["iterations"]]
+    disp_t["N"] = [f"{int(n)}" for n in tab["N"]]
+    disp_t["problem"] = [short_problem(p) for p in tab["problem"]]
+    body += ctx.table(disp_t.drop(columns="from_solved"), "Medians per group and N.",
+                      csv_name="scaling", csv_frame=tab)
+    return body
+
+
+register_section("scaling", section_scaling, title="Scaling with the number of intervals N",
+                 order=250)

@@ -1,0 +1,117 @@
+"""Validation (claim C7): on the problems tagged ``same-optimum`` every solver reaches the
+same optimum, to :data:`AGREE_RTOL` relative."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+
+import numpy as np
+import pandas as pd
+from matplotlib.figure import Figure
+
+from robobench.report import figures as F
+from robobench.report.context import ReportContext
+from robobench.report.rebuild import short_problem
+from robobench.report.registry import register_section
+
+#: relative agreement of the objective claimed by the study (claim C7)
+AGREE_RTOL = 1e-6
+
+
+def validation_table(df: pd.DataFrame, rtol: float = AGREE_RTOL) -> pd.DataFrame:
+    """Per (problem, config): f of its verified runs and the max relative difference
+    |f - f*| / max(|f*|, 1) from f*, the best f among all verified runs of the problem.
+
+    The max(., 1) keeps a near-zero optimum from turning rounding into a disagreement.
+    """
+    rows = []
+    for prob, gp in df.groupby("problem", sort=True):
+        ver = gp[gp["verified"] & np.isfinite(gp["f"])]
+        f_star = float(ver["f"].min()) if len(ver) else math.nan
+        scale = max(abs(f_star), 1.0) if np.isfinite(f_star) else math.nan
+        for cfg, g in gp.groupby("config", sort=True):
+            v = g[g["verified"] & np.isfinite(g["f"])]
+            if len(v) and np.isfinite(f_star):
+                dev = (v["f"] - f_star).abs() / scale
+                worst = v.loc[dev.idxmax()]
+                rel = float(dev.max())
+                agrees = "yes" if rel <= rtol else "no"
+                f = float(worst["f"])
+            else:
+                rel, agrees, f = math.nan, "not verified", math.nan
+            rows.append((prob, cfg, int(len(g)), int(len(v)), f, f_star, rel, agrees))
+    return pd.DataFrame(rows, columns=["problem", "config", "runs", "verified", "f", "f_best",
+                                       "max_rel_diff", "agrees"])
+
+
+def section_validation(ctx: ReportContext) -> str | None:
+    """Claim C7: on the smooth trajectory problems every solver reaches the same optimum."""
+    r = ctx.tagged("same-optimum")
+    df = r[r["disturbance"] == 0]
+    if df.empty:
+        return None
+    tab = validation_table(df)
+    disp = tab.copy()
+    disp["problem"] = [short_problem(p) for p in tab["problem"]]
+    disp["f"] = ["—" if not np.isfinite(v) else f"{v:.12g}" for v in tab["f"]]
+    disp["f_best"] = ["—" if not np.isfinite(v) else f"{v:.12g}" for v in tab["f_best"]]
+    disp["max_rel_diff"] = ["—" if not np.isfinite(v) else f"{v:.2e}"
+                            for v in tab["max_rel_diff"]]
+    disp = disp.rename(columns={"f": "f (farthest verified run)", "f_best": "f* (best verified)",
+                                "max_rel_diff": "max |f − f*| / max(|f*|, 1)",
+                                "agrees": f"agrees (≤ {AGREE_RTOL:g})"})
+    summary = []
+    for prob, g in tab.groupby("problem", sort=True):
+        ok = g[g["agrees"] == "yes"]
+        ver = g[g["agrees"] != "not verified"]
+        worst = g["max_rel_diff"].max()
+        summary.append(f"{short_problem(prob)}: {len(ok)}/{len(g)} configs agree"
+                       + (f" (max rel. diff {worst:.1e})" if np.isfinite(worst) else "")
+                       + (f", {len(g) - len(ver)} without a verified run"
+                          if len(ver) < len(g) else ""))
+    starts = ", ".join(sorted(df["start"].unique()))
+    body = ctx.note("Claim C7 (all solvers reach the same optimum to 1e-6 relative): "
+                    + "; ".join(summary) + ".")
+    body += ctx.table(disp, f"Objective per problem and solver config over verified runs "
+                      f"(starts: {starts}; disturbance 0); f* is the best f among the "
+                      f"problem's verified runs, the difference is relative to max(|f*|, 1).",
+                      csv_name="validation", csv_frame=tab)
+    fin = tab[np.isfinite(tab["max_rel_diff"])]
+    if len(fin):
+        body += ctx.figure(_validation_figure(fin, ctx.colors), "validation",
+                           f"Maximum relative difference of the objective from the best "
+                           f"verified f per problem and solver config (log scale, exact "
+                           f"agreement drawn at 1e-16); dashed: the claim's tolerance "
+                           f"{AGREE_RTOL:g}. Configs without a verified run are not drawn.",
+                           int(fin["verified"].sum()))
+    return body
+
+
+def _validation_figure(tab: pd.DataFrame, colors: Mapping[str, str]) -> Figure:
+    probs = sorted(tab["problem"].unique())
+    cfgs = sorted(tab["config"].unique())
+    fig = F.new_figure(F.WIDTH * 0.75, 3.4)
+    ax = fig.subplots()
+    width = 0.8 / max(1, len(cfgs))
+    for j, cfg in enumerate(cfgs):
+        sub = tab[tab["config"] == cfg].set_index("problem")
+        xs = [i + (j - (len(cfgs) - 1) / 2) * width for i, p in enumerate(probs)
+              if p in sub.index]
+        ys = [max(float(sub.loc[p, "max_rel_diff"]), F.LOG_FLOOR) for p in probs
+              if p in sub.index]
+        ax.bar(xs, ys, width=width * 0.9, color=colors.get(cfg, "#555555"), label=cfg,
+               bottom=F.LOG_FLOOR * 0.1)
+    F._log(ax)
+    ax.axhline(AGREE_RTOL, color="#d62728", ls="--", lw=1.0)
+    ax.set_xticks(range(len(probs)), [F._short(short_problem(p), 30) for p in probs],
+                  fontsize=8)
+    ax.set_ylabel("max relative difference of f", fontsize=8)
+    ax.set_ylim(F.LOG_FLOOR * 0.1, 1.0)
+    ax.grid(axis="y", alpha=0.3)
+    ax.legend(fontsize=7, ncols=min(5, len(cfgs)), loc="upper left")
+    return fig
+
+
+register_section("validation", section_validation,
+                 title="Validation: same optimum across solvers (claim C7)", order=255)
