@@ -173,3 +173,39 @@ def test_missing_example_robot_data(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(robots.importlib.metadata, "distribution", missing)
     with pytest.raises(RobotDataMissing, match="pip install example-robot-data"):
         robots.example_robot_data_file("panda_description/urdf/panda.urdf")
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_centroidal_momentum_matches_pinocchio(name: str) -> None:
+    """h_G(q, q̇) against pinocchio.computeCentroidalMomentum at random states (v = q̇ for every
+    model here), linear and angular parts."""
+    robot = load_robot(name)
+    model, data = robot.model, robot.model.createData()
+    hg = robot.centroidal_momentum()
+    rng = np.random.default_rng(7)
+    for q in _configs(robot):
+        v = rng.standard_normal(robot.nq)
+        ref = pin.computeCentroidalMomentum(model, data, q, v)
+        out = np.asarray(hg(q, v)).ravel()
+        np.testing.assert_allclose(out[:3], ref.linear, atol=1e-9, rtol=0)
+        np.testing.assert_allclose(out[3:], ref.angular, atol=1e-9, rtol=0)
+
+
+def test_hyq_float_reference_and_base_joint() -> None:
+    """hyq-float: composite base (translation, ZYX angles), level trunk, feet on the ground, and
+    its leg joints and base position equal to hyq's."""
+    hyq, fl = load_robot("hyq"), load_robot("hyq-float")
+    assert fl.nq == 18 and fl.model.nv == 18
+    assert [j.shortname() for j in fl.model.joints[1].extract().joints] == [
+        "JointModelTranslation", "JointModelSphericalZYX"]
+    np.testing.assert_allclose(fl.q_ref[:3], hyq.q_ref[:3], atol=1e-12)
+    np.testing.assert_allclose(fl.q_ref[3:6], 0.0)
+    np.testing.assert_allclose(fl.q_ref[6:], hyq.q_ref[3:], atol=1e-12)
+    np.testing.assert_allclose(fl.upper[3:6], [np.pi / 2, np.pi / 4, np.pi / 4])
+    for f in fl.feet:
+        assert abs(float(fl.frame_position(f)(fl.q_ref)[2])) < 1e-9
+    # a yaw of pi/2 turns the trunk's x axis onto the world's y axis
+    q = fl.q_ref.copy()
+    q[3] = np.pi / 2
+    np.testing.assert_allclose(np.asarray(fl.frame_rotation("trunk")(q))[:, 0], [0, 1, 0],
+                               atol=1e-12)

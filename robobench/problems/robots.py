@@ -1,6 +1,6 @@
 """Robot models (Pinocchio) and their kinematics as CasADi expressions.
 
-Three robots, the study's:
+Three robots, the study's, and a floating-base HyQ for locomotion:
 
 - ``lwr4``: KUKA LWR 4+, 7 revolute joints, from ``problems/data/lwr4.urdf``, a URDF written by
   hand from the published Denavit-Hartenberg table (Gaz, Flacco, De Luca, ICRA 2014: base to
@@ -22,6 +22,15 @@ Three robots, the study's:
   ``[q_ref - HYQ_BASE_HALF_WIDTH, q_ref + HYQ_BASE_HALF_WIDTH]`` in x and y and
   ``HYQ_BASE_Z`` = [0.2, 1.0] m in z, wide enough for any stance of the legs (0.35 m + 0.35 m)
   and finite so that random starts can be drawn uniformly.
+- ``hyq-float``: the same HyQ with a floating base for locomotion: the root joint is a Pinocchio
+  ``JointModelComposite`` of a translation followed by ``JointModelSphericalZYX``, so
+  q = [base x, y, z, yaw, pitch, roll, 12 leg joints] (nq = nv = 18) with R = Rz Ry Rx. Every
+  sub-joint is a vector space, so Pinocchio's velocity is q̇ itself (v = dq/dt), which makes
+  ``pinocchio.computeCentroidalMomentum(model, data, q, q̇)`` directly comparable with the
+  symbolic momentum of :mod:`robobench.problems.centroidal`. The Euler angles are singular only
+  at pitch = +-pi/2; the limits ``HYQ_FLOAT_ANGLES`` (yaw +-pi/2, pitch and roll +-pi/4) keep
+  every posture a walking robot needs and stay far from it. Reference posture: ``standing``
+  with a level trunk, feet on the ground.
 
 Why our own forward kinematics: the Pinocchio build used here has no CasADi bindings
 (``pinocchio.casadi``), and the problems need symbolic kinematics so that CasADi derives exact
@@ -55,13 +64,16 @@ import numpy as np
 import pinocchio as pin
 
 #: robots :func:`load_robot` knows
-ROBOTS = ("lwr4", "panda", "hyq")
+ROBOTS = ("lwr4", "panda", "hyq", "hyq-float")
 #: folder of the hand-written models shipped with robobench
 DATA_DIR = Path(__file__).resolve().with_name("data")
 #: HyQ base translation box: x, y within q_ref +- this half-width (m)
 HYQ_BASE_HALF_WIDTH = 0.5
 #: HyQ base height range (m)
 HYQ_BASE_Z = (0.2, 1.0)
+#: hyq-float base orientation limits (rad), ZYX Euler angles (yaw, pitch, roll): far from the
+#: pitch singularity at +-pi/2, wider than any walking posture
+HYQ_FLOAT_ANGLES = (np.pi / 2, np.pi / 4, np.pi / 4)
 #: HyQ foot frames in the order LF, RF, LH, RH
 HYQ_FEET = ("lf_foot", "rf_foot", "lh_foot", "rh_foot")
 #: the arms' tool frames
@@ -188,6 +200,44 @@ class Robot:
 
         return self._function("com", build)
 
+    def centroidal_momentum(self) -> ca.Function:
+        """(q, q̇) -> h_G (6x1): linear momentum m ċ, then the angular momentum about the centre
+        of mass in world axes, as ``pinocchio.computeCentroidalMomentum`` (``data.hg``) for a
+        model whose velocity is q̇ (every robot here: revolute, prismatic, translation and ZYX
+        joints are vector spaces).
+
+        Per moving body i with mass m_i, centre c_i = p_i + R_i l_i and rotational inertia I_i
+        (body axes, about c_i): h_lin = Σ m_i ċ_i and
+        h_ang = Σ m_i (c_i - c) × ċ_i + R_i I_i R_iᵀ ω_i, with ω_i = vee(Ṙ_i R_iᵀ) and the
+        time derivatives Ṙ_i, ċ_i = jtimes(·, q, q̇) of the symbolic kinematics. This is
+        Σ_i X_i* I_i v_i of Pinocchio's centroidal map A_G(q) q̇, written out."""
+        if "hg" not in self._cache:
+            q, poses = self._tree()
+            v = ca.SX.sym("v", self.nq)
+            bodies = []
+            for i in range(1, self.model.njoints):
+                Y = self.model.inertias[i]
+                if Y.mass == 0.0:
+                    continue
+                R, p = poses[i]
+                c_i = p + ca.mtimes(R, _const(Y.lever).reshape((3, 1)))
+                bodies.append((Y, R, c_i))
+            total = sum(Y.mass for Y, _, _ in bodies)
+            com = sum((Y.mass * c_i for Y, _, c_i in bodies), ca.SX.zeros(3, 1)) / total
+            lin, ang = ca.SX.zeros(3, 1), ca.SX.zeros(3, 1)
+            for Y, R, c_i in bodies:
+                cd = ca.jtimes(c_i, q, v)
+                Rd = ca.reshape(ca.jtimes(ca.reshape(R, 9, 1), q, v), 3, 3)
+                W = ca.mtimes(Rd, R.T)  # skew(ω) in world axes
+                omega = ca.vertcat(W[2, 1], W[0, 2], W[1, 0])
+                Iw = ca.mtimes(ca.mtimes(R, ca.DM(np.asarray(Y.inertia))), R.T)
+                lin = lin + Y.mass * cd
+                ang = ang + Y.mass * ca.cross(c_i - com, cd) + ca.mtimes(Iw, omega)
+            self._cache["hg"] = ca.Function(_ident(f"{self.name}_hg"), [q, v],
+                                            [ca.densify(ca.vertcat(lin, ang))],
+                                            ["q", "v"], ["hg"])
+        return self._cache["hg"]
+
     def joint_positions(self) -> ca.Function:
         """q -> 3 x K stick-figure points: column i < njoints is the origin of Pinocchio joint i
         (column 0, the universe, is the world origin; for hyq column 1 is the base), followed by
@@ -294,8 +344,29 @@ def joint_motion(jmodel: Any, q: ca.SX) -> tuple[ca.SX | None, ca.SX | None]:
         return None, ca.DM(axis / np.linalg.norm(axis)) * q[i]
     if kind == "JointModelTranslation":
         return None, q[i:i + 3]
+    if kind == "JointModelSphericalZYX":  # Pinocchio: R = Rz(q0) Ry(q1) Rx(q2)
+        R = ca.mtimes(ca.mtimes(_elementary_rotation(2, q[i]), _elementary_rotation(1, q[i + 1])),
+                      _elementary_rotation(0, q[i + 2]))
+        return R, None
+    if kind == "JointModelComposite":
+        return _composite_motion(jmodel.extract(), q)
     raise NotImplementedError(f"joint type {kind} is not supported by robobench's CasADi "
                               "kinematics")
+
+
+def _composite_motion(jc: Any, q: ca.SX) -> tuple[ca.SX, ca.SX]:
+    """(R, p) of a composite joint: the product of its sub-joints' placements and motions, in
+    order (Pinocchio's JointModelComposite); hyq-float's base is translation then ZYX angles."""
+    R: ca.SX = ca.SX.eye(3)
+    p: ca.SX = ca.SX(3, 1)
+    for sub, M in zip(jc.joints, jc.jointPlacements, strict=True):
+        R, p = _compose(R, p, M)
+        Rj, pj = joint_motion(sub, q)
+        if pj is not None:
+            p = p + ca.mtimes(R, pj)
+        if Rj is not None:
+            R = ca.mtimes(R, Rj)
+    return R, p
 
 
 def _compose(R: ca.SX, p: ca.SX, M: pin.SE3) -> tuple[ca.SX, ca.SX]:
@@ -371,10 +442,17 @@ def _load_panda() -> tuple[pin.Model, np.ndarray, np.ndarray, np.ndarray]:
     return model, q_ref, model.lowerPositionLimit.copy(), model.upperPositionLimit.copy()
 
 
-def _load_hyq() -> tuple[pin.Model, np.ndarray, np.ndarray, np.ndarray]:
+def _load_hyq(floating: bool = False) -> tuple[pin.Model, np.ndarray, np.ndarray, np.ndarray]:
+    """HyQ with a translating base (``hyq``) or, ``floating``, a composite base joint of a
+    translation followed by Pinocchio's ZYX Euler angles (``hyq-float``)."""
     urdf = str(example_robot_data_file("hyq_description/robots/hyq_no_sensors.urdf"))
     srdf = example_robot_data_file("hyq_description/srdf/hyq.srdf")
-    model = pin.buildModelFromUrdf(urdf, pin.JointModelTranslation())
+    root: Any = pin.JointModelTranslation()
+    if floating:
+        root = pin.JointModelComposite(2)
+        root.addJoint(pin.JointModelTranslation())
+        root.addJoint(pin.JointModelSphericalZYX())
+    model = pin.buildModelFromUrdf(urdf, root)
     # the SRDF's postures are written for a free-flyer base: read them on a free-flyer model,
     # then keep the base translation (first 3 entries) and the joints (matched by name)
     ff = pin.buildModelFromUrdf(urdf, pin.JointModelFreeFlyer())
@@ -385,6 +463,8 @@ def _load_hyq() -> tuple[pin.Model, np.ndarray, np.ndarray, np.ndarray]:
     q_ref = _map_configuration(ff, q_ff, model)
     base = model.joints[model.getJointId("root_joint")].idx_q
     q_ref[base:base + 3] = q_ff[:3]
+    if floating:
+        q_ref[base + 3:base + 6] = 0.0  # level trunk
     # put the feet on the ground z = 0 (they are level in 'standing')
     data = model.createData()
     pin.framesForwardKinematics(model, data, q_ref)
@@ -397,16 +477,20 @@ def _load_hyq() -> tuple[pin.Model, np.ndarray, np.ndarray, np.ndarray]:
     lower[base:base + 2] = q_ref[base:base + 2] - HYQ_BASE_HALF_WIDTH
     upper[base:base + 2] = q_ref[base:base + 2] + HYQ_BASE_HALF_WIDTH
     lower[base + 2], upper[base + 2] = HYQ_BASE_Z
+    if floating:
+        upper[base + 3:base + 6] = HYQ_FLOAT_ANGLES
+        lower[base + 3:base + 6] = -np.asarray(HYQ_FLOAT_ANGLES)
     # keep the model consistent with the documented box (pinocchio.randomConfiguration etc.)
     model.lowerPositionLimit = lower.copy()
     model.upperPositionLimit = upper.copy()
     return model, q_ref, lower, upper
 
 
-_LOADERS = {"lwr4": _load_lwr4, "panda": _load_panda, "hyq": _load_hyq}
+_LOADERS = {"lwr4": _load_lwr4, "panda": _load_panda, "hyq": _load_hyq,
+            "hyq-float": functools.partial(_load_hyq, floating=True)}
 
 
-@functools.lru_cache(maxsize=8)  # three robots
+@functools.lru_cache(maxsize=8)  # four robots
 def load_robot(name: str) -> Robot:
     """The robot ``name`` (one of :data:`ROBOTS`), loaded once per process."""
     if name not in _LOADERS:
@@ -418,7 +502,7 @@ def load_robot(name: str) -> Robot:
         raise ValueError(f"robot {name!r}: reference posture outside the limits")
     for a in (q_ref, lower, upper):
         a.setflags(write=False)
-    feet = HYQ_FEET if name == "hyq" else ()
+    feet = HYQ_FEET if name.startswith("hyq") else ()
     robot = Robot(name=name, model=model, nq=int(model.nq), q_ref=q_ref, lower=lower,
                   upper=upper, end_effector=TOOL_FRAMES.get(name, ""), feet=feet,
                   mass=float(pin.computeTotalMass(model)))
