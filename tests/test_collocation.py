@@ -12,6 +12,7 @@ from robobench.problems.collocation import (
     COLLOCATION_S,
     OCP,
     POLYS,
+    BoundaryConstraint,
     EventConstraint,
     PathConstraint,
     PointVarBound,
@@ -70,6 +71,41 @@ def test_block_ipopt_matches_kkt_solve() -> None:
     r = S(x0=nlp.x0, lbx=nlp.lbx, ubx=nlp.ubx, lbg=nlp.lbg, ubg=nlp.ubg, p=nlp.p)
     assert abs(float(r["f"]) - 12.0 / 8.0) < 1e-8
     assert np.allclose(np.asarray(r["x"]).ravel(), solve_equality_qp(nlp), atol=1e-7)
+
+
+@pytest.mark.parametrize("poly", POLYS)
+def test_boundary_constraints_link_both_ends(poly: str) -> None:
+    """A periodic block: q(T) = q(0) + 1, q̇(T) = q̇(0), q(0) = 0, q̇(0) free, min ∫u²: the
+    optimum coasts, u = 0 and q = t / T (J = 0); without the q̇ row it could not be pinned."""
+    T = 2.0
+    ocp = OCP(nq=1, nu=1, T=T, running_cost=lambda q, v, u, t: ca.sumsqr(u), q0=[0.0],
+              boundary_constraints=[BoundaryConstraint(
+                  lambda q0, v0, qT, vT: ca.vertcat(qT - q0 - 1.0, vT - v0), 0.0, 0.0,
+                  "periodic")])
+    nlp = compile_nlp(transcribe(ocp, 3, poly))
+    x = solve_equality_qp(nlp)
+    assert abs(nlp.f_raw(x)) < 1e-12
+    t = np.linspace(0, T, 31)
+    q, qd, _ = layout_of(nlp.definition).state(x, t)
+    assert np.allclose(q[:, 0], t / T, atol=1e-10) and np.allclose(qd[:, 0], 1 / T, atol=1e-10)
+
+
+def test_grid_path_constraints_without_grid_points() -> None:
+    """where="grid" rows exist at t_0..t_N even when no point variables sit there (they were
+    silently dropped before): q(t_k) >= 0.9 t_k bends the block's path at the grid."""
+    N = 4
+    lift = [PathConstraint(lambda q, v, u, w, t: q - 0.9 * t, 0.0, np.inf, "above", "grid")]
+    d = transcribe(OCP(nq=1, nu=1, T=1.0, running_cost=lambda q, v, u, t: ca.sumsqr(u),
+                       q0=[0.0], v0=[0.0], qT=[1.0], vT=[0.0], path_constraints=lift), N)
+    nlp = compile_nlp(d)
+    assert nlp.m == compile_nlp(transcribe(block_ocp(), N)).m + N + 1
+    S = ca.nlpsol("s", "ipopt", {"x": nlp.sym_x, "f": nlp.sym_f, "g": nlp.sym_g,
+                                 "p": nlp.sym_p},
+                  {"print_time": 0, "ipopt.print_level": 0, "ipopt.sb": "yes"})
+    r = S(x0=nlp.x0, lbx=nlp.lbx, ubx=nlp.ubx, lbg=nlp.lbg, ubg=nlp.ubg, p=nlp.p)
+    q, _, _ = layout_of(d).state(np.asarray(r["x"]).ravel(), np.linspace(0, 1, N + 1))
+    assert np.all(q[:, 0] >= 0.9 * np.linspace(0, 1, N + 1) - 1e-8)
+    assert float(r["f"]) > 12.0 + 1e-3  # the free optimum 3t² - 2t³ is below 0.9 t at t = 1/4
 
 
 def test_standard_coefficients_are_value_and_derivatives() -> None:

@@ -6,7 +6,8 @@ The study's transcription (its chapter 4), which knows nothing of robots::
     s.t. q̈ = F(q, q̇, u)                      (or the kinematic model q̈ = u)
          path constraints  lb <= c(q, q̇, u, w, t) <= ub
          complementarity   0 <= G(q, q̇, u, w, t) ⟂ H(q, q̇, u, w, t) >= 0
-         q(0) = q0, q̇(0) = v0, terminal constraints lb <= ψ(q(T), q̇(T)) <= ub
+         q(0) = q0, q̇(0) = v0, terminal constraints lb <= ψ(q(T), q̇(T)) <= ub,
+         boundary constraints lb <= β(q(0), q̇(0), q(T), q̇(T)) <= ub (periodicity)
 
 Discretisation (N uniform intervals of length h = T/N):
 
@@ -76,7 +77,8 @@ PointFn = Callable[[Vec, Vec, Vec, Vec, float], Vec]
 class PathConstraint:
     """``lb <= fn(q, qd, u, w, t) <= ub`` at the points selected by ``where``:
     ``"points"`` (every point: collocation points, and grid points when ``at_grid``),
-    ``"collocation"`` or ``"grid"`` (grid points t_0..t_N; needs ``at_grid`` if fn uses w)."""
+    ``"collocation"`` or ``"grid"`` (grid points t_0..t_N; without ``at_grid`` there are no
+    point variables there and fn receives an empty w)."""
 
     fn: PointFn
     lb: Any
@@ -102,6 +104,17 @@ class TerminalConstraint:
     """``lb <= fn(q(T), qd(T)) <= ub``."""
 
     fn: Callable[[Vec, Vec], Vec]
+    lb: Any
+    ub: Any
+    name: str = ""
+
+
+@dataclass
+class BoundaryConstraint:
+    """``lb <= fn(q(0), qd(0), q(T), qd(T)) <= ub``: conditions linking both ends, e.g. a
+    periodic gait cycle q(T) = q(0) + shift, qd(T) = qd(0)."""
+
+    fn: Callable[[Vec, Vec, Vec, Vec], Vec]
     lb: Any
     ub: Any
     name: str = ""
@@ -150,6 +163,7 @@ class OCP:
     path_constraints: list[PathConstraint] = field(default_factory=list)
     complementarity: list[Complementarity] = field(default_factory=list)
     terminal_constraints: list[TerminalConstraint] = field(default_factory=list)
+    boundary_constraints: list[BoundaryConstraint] = field(default_factory=list)
     events: list[EventConstraint] = field(default_factory=list)
     #: per-point decision variables (contact forces, ...)
     nw: int = 0
@@ -503,6 +517,15 @@ def transcribe(ocp: OCP, N: int, poly: str = "standard", *, at_grid: bool = Fals
             value_or_row(rows, k, 0.0, 1, v_lb, v_ub, True, "qd bounds")
         value_or_row(rows, N - 1, h, 0, q_lb, q_ub, True, "q bounds")
         value_or_row(rows, N - 1, h, 1, v_lb, v_ub, True, "qd bounds")
+    # path constraints at the grid points when no point sits there (no w: there is none)
+    grid_pcs = [pc for pc in ocp.path_constraints if pc.where == "grid"]
+    if not at_grid and grid_pcs:
+        for k, tau, s in [(k, 0.0, 0) for k in range(N)] + [(N - 1, h, 1)]:
+            qg, vg = ev(k, tau, 0), ev(k, tau, 1)
+            for pc in grid_pcs:
+                out = _col(pc.fn(qg, vg, U[k][s], ca.SX(0, 1), k * h + tau))
+                rows.add(out, as_vector(pc.lb, out.numel(), pc.name),
+                         as_vector(pc.ub, out.numel(), pc.name), pc.name)
 
     # ---- terminal conditions and cost
     qT_, vT_ = ev(N - 1, h, 0), ev(N - 1, h, 1)
@@ -517,6 +540,12 @@ def transcribe(ocp: OCP, N: int, poly: str = "standard", *, at_grid: bool = Fals
         n_out = out.numel()
         rows.add(out, as_vector(tc.lb, n_out, tc.name), as_vector(tc.ub, n_out, tc.name),
                  tc.name)
+    q0_, v0_ = ev(0, 0.0, 0), ev(0, 0.0, 1)
+    for bc in ocp.boundary_constraints:
+        out = _col(bc.fn(q0_, v0_, qT_, vT_))
+        n_out = out.numel()
+        rows.add(out, as_vector(bc.lb, n_out, bc.name), as_vector(bc.ub, n_out, bc.name),
+                 bc.name)
     if ocp.terminal_cost is not None:
         f = f + ocp.terminal_cost(qT_, vT_)
 
@@ -581,6 +610,7 @@ def layout_of(definition_or_info: ProblemDef | dict[str, Any]) -> Layout:
     return Layout.from_dict(info["collocation"])
 
 
-__all__ = ["COLLOCATION_S", "OCP", "POLYS", "Complementarity", "EventConstraint", "Layout",
+__all__ = ["COLLOCATION_S", "OCP", "POLYS", "BoundaryConstraint", "Complementarity",
+           "EventConstraint", "Layout",
            "PathConstraint", "PointVarBound", "TerminalConstraint", "basis_matrix",
            "layout_of", "transcribe"]
