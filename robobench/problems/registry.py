@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import functools
 import importlib
+import re
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -85,20 +86,41 @@ class ProblemSpec:
     builder: Callable[..., ProblemDef]
     params: dict[str, ParamSpec] = field(default_factory=dict)
     doc: str = ""
+    #: what kind of problem this is, for readers of the store (PROBLEM_TAGS)
+    tags: tuple[str, ...] = ()
     #: where the builder is defined (FILE:QUALNAME), or the file a source problem is read from
     source: str = ""
+
+
+#: the tags the built-in problems and report sections use, and what each promises. The report
+#: finds the problems of a section by tag (docs/extending.md), so a new problem joins a
+#: section by declaring one; a plugin may use a tag of its own for a section of its own
+PROBLEM_TAGS: dict[str, str] = {
+    "posture": "a solution is a robot posture (x holds the configuration): drawn in 3D",
+    "trajectory": "a solution is an arm motion by collocation (ProblemDef.info['robot'] and "
+                  "the collocation layout): end-effector path, contact forces, stick figures",
+    "contact": "contacts modelled as complementarity pairs on a robot",
+    "mpcc-test-set": "a classic MPCC test problem (MacMPEC and the like)",
+    "same-optimum": "smooth, with one optimum every solver should reach (validation, C7)",
+    "scaling": "its runs at several collocation sizes N are compared against N",
+}
 
 
 _PROBLEMS: dict[str, ProblemSpec] = {}
 _loaded = False
 
 
-def register_problem(name: str, family: str, params: dict[str, ParamSpec] | None = None
+def register_problem(name: str, family: str, params: dict[str, ParamSpec] | None = None,
+                     tags: tuple[str, ...] = ()
                      ) -> Callable[[Callable[..., ProblemDef]], Callable[..., ProblemDef]]:
     """Decorator: register ``builder(**params) -> ProblemDef`` under ``name``.
 
+    ``tags`` (PROBLEM_TAGS lists the built-in ones) say what kind of problem it is, so that
+    readers such as the report pick its runs by kind rather than by a list of names.
+
     A name that is already registered by another builder is a BadInput naming both (a plugin
-    never silently replaces a built-in problem, nor two plugins each other)."""
+    never silently replaces a built-in problem, nor two plugins each other).
+    """
     from robobench.plugins import source_of
 
     if ":" in name or "," in name or "=" in name or not name.strip():
@@ -106,6 +128,10 @@ def register_problem(name: str, family: str, params: dict[str, ParamSpec] | None
                        "parameters in problem ids)")
     if name in SOURCES:
         raise BadInput(f"problem name {name!r} is the problem source {name}:PATH")
+    bad = [t for t in tags if not re.fullmatch(r"[a-z0-9][a-z0-9-]*", t)]
+    if bad:
+        raise BadInput(f"problem {name!r}: tag(s) {bad} are not lower-case words joined by "
+                       f"hyphens")
 
     def deco(builder: Callable[..., ProblemDef]) -> Callable[..., ProblemDef]:
         _load_families()  # a clash with a built-in problem is reported here, not later
@@ -116,7 +142,7 @@ def register_problem(name: str, family: str, params: dict[str, ParamSpec] | None
             raise BadInput(f"problem {name!r} is registered twice: by {old.source} and by "
                            f"{source}; rename one of them")
         _PROBLEMS[name] = ProblemSpec(name, family, builder, dict(params or {}),
-                                      doc[0] if doc else "", source)
+                                      doc[0] if doc else "", tuple(tags), source)
         return builder
 
     return deco
@@ -140,6 +166,21 @@ def problem_names() -> list[str]:
     return sorted(_PROBLEMS)
 
 
+def problem_tags(name: str) -> tuple[str, ...]:
+    """The tags of a registered problem name; () for a name the registry does not know (a
+    store outlives renamed problems, and holds problems of plugins not loaded here)."""
+    _load_families()
+    spec = _PROBLEMS.get(name)
+    return spec.tags if spec is not None else ()
+
+
+def problems_with_tag(tag: str) -> list[str]:
+    """Registered problem names carrying ``tag``, in registration order (family modules in
+    FAMILY_MODULES order, then problems in their module's order)."""
+    _load_families()
+    return [name for name, spec in _PROBLEMS.items() if tag in spec.tags]
+
+
 def get_problem_spec(name: str) -> ProblemSpec:
     _load_families()
     if name not in _PROBLEMS:
@@ -161,7 +202,7 @@ def _source_spec(source: str, path_text: str) -> tuple[ProblemSpec, dict[str, An
     loader = getattr(importlib.import_module(mod), fn)
     canon = f"{source}:{path}"
     spec = ProblemSpec(canon, family, functools.partial(loader, path), {},
-                       f"{source} file {path.name}", str(path))
+                       f"{source} file {path.name}", source=str(path))
     return spec, {}, canon
 
 
