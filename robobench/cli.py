@@ -42,6 +42,9 @@ def guarded(fn: Callable[..., Any]) -> Callable[..., Any]:
             raise CliError(str(exc)) from None
         except (PermissionError, FileNotFoundError, NotADirectoryError, IsADirectoryError) as exc:
             raise CliError(f"{exc.strerror or exc}: {exc.filename or ''}".rstrip(": ")) from None
+        except BrokenPipeError:  # `robobench show | head`: the reader has seen enough
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            sys.exit(0)
         except KeyboardInterrupt:
             click.echo("interrupted: finished runs are stored; rerun the command to resume",
                        err=True)
@@ -292,8 +295,7 @@ def list_cmd(what: str, sizes: bool, fmt: str) -> None:
             cls = get_solver(name)
             ok, why = cls.available()
             rows.append({"solver": name, "available": ok,
-                         "versions": " ".join(v for v in cls.versions() if v) if ok else "",
-                         "reason": "" if ok else why})
+                         "versions": " / ".join(v for v in cls.versions() if v) if ok else why})
         O.emit(rows, fmt, O.SOLVER_TABLE)
     elif what == "suites":
         import tomllib

@@ -342,8 +342,7 @@ SUMMARY_TABLE = [
 SOLVER_TABLE = [
     Column("solver", "solver", _get("solver")),
     Column("available", "available", _get("available")),
-    Column("versions", "versions", _get("versions"), wrap=True),
-    Column("reason unavailable", "reason", _get("reason"), wrap=True),
+    Column("versions (or why unavailable)", "versions", _get("versions"), wrap=True),
 ]
 SUITE_TABLE = [
     Column("suite", "suite", _get("suite")),

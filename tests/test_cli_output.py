@@ -199,3 +199,12 @@ def test_the_progress_clock_ticks_while_a_run_is_in_flight():
         prog.finished({"run_key": "k1"})
     assert "running cartpole-swingup:N=2000 al random#0" in screen
     assert "0:00:02" in screen and "0:00:01" in screen and "0/2" in screen
+
+
+@needs_script
+def test_a_reader_that_stops_early_is_no_error():
+    # `true` exits without reading: robobench's first write meets a closed pipe (EPIPE)
+    proc = subprocess.run(["bash", "-c", f"set -o pipefail; sleep 0 | '{ROBOBENCH}' list "
+                           "problems --no-sizes | true"], capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 0 and proc.stderr == "", proc.stderr

@@ -16,10 +16,12 @@ from robobench.errors import BadInput
 def test_every_bundled_suite_loads(name):
     suite = load_suite(name)
     assert suite.specs and suite.description
-    keys = {s.key for s in suite.specs}
-    for s in suite.specs:
-        if s.start == "warm":
-            assert s.warm_from in keys, "a warm start must have its reference in the suite"
+    warm = [s for s in suite.specs if s.start == "warm"]
+    # keys of the references only: a key builds its problem (digest), and scaling's N=200
+    # problems take seconds to build for nothing here
+    refs = {s.key for s in suite.specs if s.start == "reference"} if warm else set()
+    for s in warm:
+        assert s.warm_from in refs, "a warm start must have its reference in the suite"
 
 
 def test_thesis_includes_the_chapter_suites():
