@@ -7,11 +7,14 @@ numbers must never be cut. The rules:
 
 - piped or redirected (stdout is not a terminal): one line per row, every column at its full
   width, plain text, nothing wrapped (a log line is self-contained and grep-able);
-- on a terminal: the same, if it fits; otherwise the columns marked ``wrap`` (long text such as
-  solver options) wrap at spaces, commas and hyphens, headers wrap at their spaces
-  (``time`` over ``[s]``) and the gap between columns narrows to one space; the caller can also
-  move a long column (the problem id) into group titles. Numbers are never wrapped or cut: a
-  table that still does not fit runs past the edge rather than lose a digit.
+- on a terminal: the same, if it fits. Otherwise the long column the caller names (the problem
+  id) becomes a title line above its group of rows, and if the rest still does not fit, it is
+  printed in blocks of columns, the key repeated in each (pandas' wide-frame layout: at 80
+  columns a run table is key, solver, start, status, verified, solved / key, f, n_grad, iter,
+  time [s]). Inside a block, the columns marked ``wrap`` (solver options) wrap at spaces,
+  commas, '[' and hyphens, headers wrap at their spaces (``time`` over ``[s]``) and the gap
+  narrows to one space. Numbers are never wrapped or cut: a table that still does not fit
+  runs past the edge rather than lose a digit.
 
 ``--format csv`` and ``--format json`` write the machine names and full values (full run keys,
 floats unrounded, NaN as empty / null).
