@@ -38,8 +38,10 @@ from robobench.solvers.al.model import ALModel
 PRODUCT_FORMS = ("product-eq", "product-ineq")
 #: a pair is biactive when both sides are below max(TAU_MIN, TAU_FACTOR sqrt(|G_k H_k|))
 TAU_MIN, TAU_FACTOR = 1e-6, 10.0
-#: the tightened problem is solved only if the AL's point nearly satisfies it already
-START_RESIDUAL = 1e-4
+#: the tightened problem is solved only if the AL's point nearly satisfies it already (fixing
+#: a variable side at 0 moves the rows it enters by J dx: quadruped-ig-mpcc, min(G, H) 9e-6,
+#: starts the tightened problem at 2.6e-4; a wrong identification at 3.4, arm-two-walls N=50)
+START_RESIDUAL = 1e-2
 
 
 def applies(nlp: NLP) -> bool:

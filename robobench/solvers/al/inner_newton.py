@@ -178,7 +178,7 @@ class NewtonInner(InnerSolver):
         68 with ~2."""
         if backtracks >= self.LM_CUTS:
             self.lm = max(self.LM_UP * self.lm, self.DELTA0 * self.lm_scale)
-        elif backtracks == 0:
+        elif backtracks <= 1:
             self.lm = self.lm / self.LM_UP if self.lm > self.DELTA0 * self.lm_scale else 0.0
 
     # ---------------------------------------------------------------- search
@@ -223,6 +223,7 @@ class NewtonInner(InnerSolver):
         l, u = self._l, self._u
         phi, g = model.obj_grad(x)
         pgn = _amax(model.pg_vector(x, g))
+        self.lm = 0.0  # a new subproblem (lam, mu): the floor is learned again
         it = noise = 0
         status = "max_inner"
         while True:
