@@ -53,6 +53,10 @@ NEWTON_SCHEDULE = {"mu0": 1e4, "omega0": 1.0, "omega_factor": 0.1}
 #: penalty pins to the branch nearest the start (docs/al.md section 2: MacMPEC 32/35 solved
 #: with 1e4, 34/35 with 10)
 NEWTON_MU0_COMP = 10.0
+#: Nocedal & Wright's first penalty: the restart after an infeasible end (``_restart_small``)
+NW_MU0 = 10.0
+#: penalty increases without progress that end the large-start run (then the restart)
+LARGE_START_STALL = 3
 #: consecutive stalled inner solves at the final tolerances before giving up (an inner solver
 #: that cannot reduce the projected gradient further, e.g. L-BFGS-B's line search at round-off)
 FINAL_INNER_STALL = 3
@@ -131,8 +135,15 @@ class ALSolver(Solver):
         x = model.project(np.asarray(x0, float))
         with np.errstate(over="ignore", invalid="ignore"):
             try:
-                res = self._outer(nlp, model, x, lam_g0, opts, tracer, deadline,
+                large = self._large_start(nlp, opts)
+                first = {**opts, "stall_increases": min(int(opts["stall_increases"]),
+                                                        LARGE_START_STALL)} if large else opts
+                res = self._outer(nlp, model, x, lam_g0, first, tracer, deadline,
                                   omega_star, eta_star, verbose)
+                if res.status == Status.INFEASIBLE and large:
+                    res = self._restart_small(nlp, x, lam_g0, opts, tracer, deadline,
+                                              omega_star, eta_star, verbose, res)
+                    model = self._restart_model
                 if opts["comp_polish"] and comp.applies(nlp) and res.status not in (
                         Status.ERROR, Status.TIME_LIMIT):
                     res = self._polish(nlp, model, res, opts, tracer, deadline, omega_star,
@@ -142,6 +153,34 @@ class ALSolver(Solver):
                     ZeroDivisionError) as exc:
                 return Result(Status.ERROR, f"{type(exc).__name__}: {exc}", x,
                               trace=tracer.rows)
+
+    @staticmethod
+    def _large_start(nlp: NLP, opts: dict[str, Any]) -> bool:
+        """The run used newton's large automatic first penalty (NEWTON_SCHEDULE)."""
+        return opts["inner"] == "newton" and opts["penalty"] == "nw" and \
+            not float(opts["mu0"]) and not nlp.meta.n_comp
+
+    def _restart_small(self, nlp: NLP, x: np.ndarray, lam_g0: np.ndarray | None,
+                       opts: dict[str, Any], tracer: Tracer, deadline: float,
+                       omega_star: float, eta_star: float, verbose: bool, first: Result
+                       ) -> Result:
+        """After an ``infeasible`` end from the large first penalty, one more run from the
+        start with Nocedal & Wright's ``mu0 = 10``. A large first penalty makes the first
+        subproblem nearly ``min ||c||^2``, which can end at an infeasible stationary point of
+        the violation (arm-ig, 6 of 50 random starts; with mu0 = 10 all six converge in 17-21
+        gradients), while a small one lets the objective steer. Both runs' work is counted."""
+        self._restart_model = model = ALModel(nlp)
+        res = self._outer(nlp, model, model.project(x), lam_g0,
+                          {**opts, "mu0": NW_MU0}, tracer, deadline, omega_star, eta_star,
+                          verbose)
+        for i, row in enumerate(tracer.rows):
+            row["iteration"] = i
+        total = {"iterations": first.iterations + res.iterations,
+                 "inner_iterations": first.inner_iterations + res.inner_iterations,
+                 "cg_iterations": first.cg_iterations + res.cg_iterations}
+        info = {**res.solver_specific, "restart": f"mu0 = {NW_MU0:g} after: {first.message}"}
+        return Result(**{**res.__dict__, **total, "trace": tracer.rows,
+                         "solver_specific": info})
 
     def _polish(self, nlp: NLP, model: ALModel, res: Result, opts: dict[str, Any],
                 tracer: Tracer, deadline: float, omega_star: float, eta_star: float,
