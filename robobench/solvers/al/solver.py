@@ -281,6 +281,7 @@ class ALSolver(Solver):
         inner = make_inner(opts["inner"], model, precond=opts["precond"],
                            direct=opts["direct"], hessian=hessian)
         max_inner = int(opts["max_inner"])
+        newton = opts["inner"] == "newton"
         mu_max = float(opts["mu_max"])
         stall_limit = int(opts["stall_increases"])
         acc = float(opts["acceptable_tol"])
@@ -365,7 +366,8 @@ class ALSolver(Solver):
             # a stall at the final tolerances within acceptable_tol ends the run at once: the
             # projected gradient is at the noise floor mu eps |J| of the multiplier estimate
             # (cart-pole: 1e-8 to 1e-7 at mu = 1e6) and more outer iterations only drift
-            noise_floor = inner_stall and rn <= acc and pg <= acc
+            # (newton only: the scipy inner solvers stall earlier and sometimes recover)
+            noise_floor = inner_stall and rn <= acc and pg <= acc and newton
             if final_stall >= FINAL_STALL or inner_stall >= FINAL_INNER_STALL or noise_floor:
                 detail = st.message or "no progress"
                 status, why = Status.MAX_ITER, f"stalled at the final tolerances " \
