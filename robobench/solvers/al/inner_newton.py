@@ -18,13 +18,16 @@ Newton system of each iteration solved exactly:
    so, remembered between iterations. No trust region: the step is exact, and the conditioning
    of ``mu J'J`` never enters (the augmented system carries ``-1/mu`` instead).
 3. *Projected Armijo search* along ``P(x + a d)``, ``a = 1, 1/2, ...``, on phi (its decrease
-   summed term by term, model.py ``reduction``). When phi's decrease is at round-off level the
-   step is judged by the projected gradient (Conn, Gould & Toint 2000, section 17.4).
+   summed term by term, model.py ``reduction``), with a second-order correction of the full
+   step from the same factorization (``_soc``). When phi's decrease is at round-off level the
+   step is judged by the projected gradient (Conn, Gould & Toint 2000, section 17.4). A step
+   that had to be cut hard raises a Levenberg-Marquardt floor of ``delta`` (``_adapt``).
 """
 
 from __future__ import annotations
 
 import time
+from collections.abc import Iterator
 from functools import partial
 
 import numpy as np
@@ -68,7 +71,6 @@ class NewtonInner(InnerSolver):
         #: Levenberg-Marquardt floor of the regularization, raised when the search has to
         #: cut the step hard and lowered when full steps pass
         self.lm = 0.0
-        self.lm_scale = 1.0
         self._solve = None
         self._l, self._u = model.lbx, model.ubx
         self._aug: AugmentedSystem | None = None
@@ -78,7 +80,7 @@ class NewtonInner(InnerSolver):
                                         nlp.jac_rows, nlp.jac_cols)
 
     # ---------------------------------------------------------------- Newton step
-    def _deltas(self):
+    def _deltas(self) -> Iterator[float]:
         """Trial regularizations: none (``DELTA_TINY``, removed by iterative refinement) or
         the Levenberg-Marquardt floor ``lm``, then the inertia-correction sequence."""
         if self.lm > 0.0:
@@ -177,9 +179,9 @@ class NewtonInner(InnerSolver):
         cart-pole N = 100: 823 inner iterations at mu = 1e4 with ~10 evaluations per search,
         68 with ~2."""
         if backtracks >= self.LM_CUTS:
-            self.lm = max(self.LM_UP * self.lm, self.DELTA0 * self.lm_scale)
+            self.lm = max(self.LM_UP * self.lm, self.DELTA0)
         elif backtracks <= 1:
-            self.lm = self.lm / self.LM_UP if self.lm > self.DELTA0 * self.lm_scale else 0.0
+            self.lm = self.lm / self.LM_UP if self.lm > self.DELTA0 else 0.0
 
     # ---------------------------------------------------------------- search
     def _search(self, x: np.ndarray, g: np.ndarray, d: np.ndarray, phi: float, pgn: float,

@@ -395,5 +395,7 @@ class ALSolver(Solver):
                              "inner_status_last": inner_status,
                              "direct_steps": int(getattr(inner, "direct_steps", 0)),
                              "factorizations": int(getattr(inner, "factorizations", 0)),
+                             "regularized_steps": int(getattr(inner, "regularized", 0)),
+                             "soc_steps": int(getattr(inner, "soc_steps", 0)),
                              "feas_final": float(rn), "pg_final": float(pg)},
         )
