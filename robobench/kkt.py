@@ -1,25 +1,48 @@
 """Solver-independent verification of a returned point.
 
 The harness never trusts a solver's own status: every returned point is checked here against
-the first-order (KKT) conditions of the transcribed NLP, using the uncounted ``*_raw``
-evaluators so that checking costs the solver nothing. Nothing in this module imports a solver.
+the first-order (KKT) conditions of the transcribed NLP and, at points that pass, a
+second-order test (robobench/second_order.py), using the uncounted ``*_raw`` evaluators so
+that checking costs the solver nothing. Nothing in this module imports a solver.
 
 Measures (all max-norms)::
 
-    inf_pr         max violation of lbx <= x <= ubx and lbg <= g(x) <= ubg
-    inf_pr_scaled  each violation divided by max(1, |bound|)
-    stationarity   ||grad f + J' lam_g + lam_x||, with the returned multipliers; when none are
-                   returned, or they fail, with sign-constrained least-squares multipliers on
-                   the active set (``stationarity_source`` says which were used)
+    inf_pr         max violation of lbx <= x <= ubx and of lbg <= g(x) <= ubg over every row
+                   except the complementarity transcription rows (G*H = 0, G*H <= eps, ...)
+    inf_pr_scaled  each of those violations divided by max(1, |bound|)
+    mpcc_residual  max_k |min(G_k, H_k)| over the declared complementarity pairs: the
+                   feasibility of the transcription rows is measured on the pairs themselves,
+                   since G*H is quadratic in the distance to the complementarity set
+                   (G = H = 2.2e-4 gives G*H = 5e-8, which a 1e-6 row test would accept)
+    stationarity   ||grad f + J' lam_g + lam_x|| (:func:`stationarity_residual`), with the
+                   returned multipliers; when none are returned, or they fail, with
+                   sign-constrained least-squares multipliers on the active set
+                   (``stationarity_source`` says which were used)
     complementarity  max over inequality rows and bounds of |lam_i| * distance to the bound the
                    sign of lam_i points at (|lam_i| when that bound is infinite: a wrong sign)
-    mpcc_residual  max_k |min(G_k, H_k)| over the declared complementarity pairs
 
-Default tolerances (:class:`Tolerances`): 1e-6 on scaled primal infeasibility, on scaled
-stationarity and on scaled complementarity. Stationarity is scaled by
-``max(1, ||grad f||, ||lam||_1 / (100 (n + m)))`` (Ipopt's s_d with s_max = 100) so that a
-degenerate problem's large multipliers do not make a correct point fail; complementarity by
-``max(1, ||lam||)``.
+The rule (:class:`Tolerances`, defaults in brackets). A point is *verified* when all hold:
+
+    inf_pr_scaled   <= primal [1e-6]      and  inf_pr          <= primal_abs [1e-4]
+    stat / s_d      <= dual [1e-6]        and  stat            <= dual_abs [1e-4]
+    comp / s_c      <= complementarity [1e-6]  and  comp       <= complementarity_abs [1e-4]
+    mpcc_residual   <= mpcc [1e-6]        (problems with complementarity pairs only)
+
+    s_d = min(scale_max, max(1, ||grad f||_inf, ||(lam_g, lam_x)||_1 / (scale_max (n + m))))
+    s_c = min(scale_max, max(1, ||(lam_g, lam_x)||_inf)),        scale_max = 100
+
+The scales let a degenerate problem's large multipliers, or a steep objective, loosen the
+scaled tests by at most ``scale_max`` (Ipopt's s_max = 100, used here as a cap, where Ipopt
+lets s_d grow), and the absolute bounds (as Ipopt's dual_inf_tol, constr_viol_tol and
+compl_inf_tol beside its scaled test) hold whatever the scales: no multiplier, however large,
+and no single large gradient entry makes a wrong point pass. With the default tolerances the
+absolute bounds coincide with ``tol * scale_max`` for stationarity and complementarity and bind
+the primal test on rows whose bound exceeds 100 in magnitude; they become the binding test
+whenever a study loosens the scaled tolerances.
+
+The least-squares fallback (:func:`lsq_multipliers`) is sparse: one sparse LU of a regularised
+augmented system per round of a bounded active-set loop on the multipliers' signs, so that it
+costs seconds, not minutes, at n = 10 000 (``robobench bench-verify`` measures it).
 """
 
 from __future__ import annotations
@@ -28,20 +51,36 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.optimize import lsq_linear
+import scipy.sparse.linalg as spla
 
 from robobench.nlp import NLP
 
 
 @dataclass(frozen=True)
 class Tolerances:
-    """What 'verified' means; studies may override any of them."""
+    """What 'verified' means (the module docstring states the rule); studies may override."""
 
     primal: float = 1e-6
     dual: float = 1e-6
     complementarity: float = 1e-6
+    #: absolute, unscaled bounds beside the scaled tests (Ipopt's constr_viol_tol, dual_inf_tol,
+    #: compl_inf_tol)
+    primal_abs: float = 1e-4
+    dual_abs: float = 1e-4
+    complementarity_abs: float = 1e-4
+    #: the most a point's multipliers or gradient can loosen a scaled test (Ipopt's s_max)
+    scale_max: float = 100.0
+    #: the one MPCC residual tolerance: max_k |min(G_k, H_k)|
+    mpcc: float = 1e-6
     #: a constraint counts as active for least-squares multipliers within this scaled distance
     active: float = 1e-5
+    #: a multiplier counts as strongly active above this, relative to max(1, ||lam||_inf)
+    strongly_active: float = 1e-6
+
+
+#: The default tolerances, importable by the worker and the report (one home for the numbers).
+DEFAULT_TOLERANCES = Tolerances()
+MPCC_RESIDUAL_TOL = DEFAULT_TOLERANCES.mpcc
 
 
 @dataclass
@@ -61,6 +100,10 @@ class Verification:
     lam_x: np.ndarray | None
     #: stationarity with the solver's own multipliers (nan if none were returned)
     stationarity_returned: float = float("nan")
+    #: second-order test (robobench/second_order.py): pass, fail, degenerate or skipped
+    second_order: str = "skipped"
+    second_order_min_eig: float = float("nan")
+    second_order_reason: str = "not run"
 
     def as_row(self) -> dict[str, object]:
         return {"verified": bool(self.verified), "verify_reason": self.reason,
@@ -71,7 +114,32 @@ class Verification:
                 "stationarity_returned": self.stationarity_returned,
                 "complementarity": self.complementarity,
                 "complementarity_scaled": self.complementarity_scaled,
-                "mpcc_residual": self.mpcc_residual}
+                "mpcc_residual": self.mpcc_residual,
+                "second_order": self.second_order,
+                "second_order_min_eig": self.second_order_min_eig,
+                "second_order_reason": self.second_order_reason}
+
+
+def stationarity_residual(nlp: NLP, x: np.ndarray, lam_g: np.ndarray | None,
+                          lam_x: np.ndarray | None, grad: np.ndarray | None = None,
+                          J: sp.spmatrix | None = None) -> np.ndarray:
+    """grad f(x) + J(x)' lam_g + lam_x, the gradient of L = f + lam_g' g + lam_x' x.
+
+    The one implementation: adapters use it for their trace rows, tests for their checks.
+    ``grad`` and ``J`` may be passed when already evaluated (uncounted evaluators otherwise).
+    """
+    r = (nlp.grad_raw(x) if grad is None else grad).astype(float, copy=True)
+    if lam_x is not None:
+        r += lam_x
+    if nlp.m and lam_g is not None:
+        r += (nlp.jac_raw(x) if J is None else J).T @ lam_g
+    return r
+
+
+def stationarity(nlp: NLP, x: np.ndarray, lam_g: np.ndarray | None,
+                 lam_x: np.ndarray | None) -> float:
+    """max |grad f + J' lam_g + lam_x| (see :func:`stationarity_residual`)."""
+    return float(np.max(np.abs(stationarity_residual(nlp, x, lam_g, lam_x)), initial=0.0))
 
 
 def _violation(v: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -91,22 +159,58 @@ def _comp(lam: np.ndarray, v: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.
     return np.where(eq, 0.0, out)
 
 
-def _lsq_multipliers(nlp: NLP, x: np.ndarray, gx: np.ndarray, grad: np.ndarray,
-                     J: sp.csr_matrix, tol: Tolerances) -> tuple[np.ndarray, np.ndarray]:
+def active_sets(v: np.ndarray, lo: np.ndarray, hi: np.ndarray, tol: float
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """(at lower bound, at upper bound) masks within the scaled distance ``tol``."""
+    at_lo = np.isfinite(lo) & (np.abs(v - lo) <= tol * np.maximum(1.0, np.abs(lo)))
+    at_hi = np.isfinite(hi) & (np.abs(hi - v) <= tol * np.maximum(1.0, np.abs(hi)))
+    return at_lo, at_hi
+
+
+#: rounds of the sign active-set loop of :func:`lsq_multipliers` (each one sparse LU)
+LSQ_MAX_ROUNDS = 30
+
+
+#: proximal refinement steps of :func:`_regularised_lsq` (each one solve with the same LU)
+LSQ_REFINE_STEPS = 5
+
+
+def _regularised_lsq(A: sp.csc_matrix, b: np.ndarray, delta: float) -> np.ndarray:
+    """argmin_y ||b + A y|| by one sparse LU of the regularised augmented system
+
+        [ I    A       ] [ r]   [b]
+        [ A'  -delta I ] [-y] = [0]        (r = b + A y, A' r + delta y = 0)
+
+    which is quasi-definite, so it factors stably even when A is rank-deficient (the product
+    rows of an MPCC make it so), with no dense work and no normal equations. The bias of the
+    regularisation is removed by proximal refinement (iterated Tikhonov: each step solves for a
+    correction with the same factors), which tends to the least-squares solution nearest 0."""
+    n, k = A.shape
+    K = sp.bmat([[sp.identity(n, format="csc"), A],
+                 [A.T, -delta * sp.identity(k, format="csc")]], format="csc")
+    lu = spla.splu(K, permc_spec="COLAMD")
+    y = np.zeros(k)
+    pad = np.zeros(k)
+    for _ in range(1 + LSQ_REFINE_STEPS):
+        y = y - lu.solve(np.concatenate([b + A @ y, pad]))[n:]
+    return y
+
+
+def lsq_multipliers(nlp: NLP, x: np.ndarray, gx: np.ndarray, grad: np.ndarray,
+                    J: sp.csr_matrix, tol: Tolerances = DEFAULT_TOLERANCES
+                    ) -> tuple[np.ndarray, np.ndarray]:
     """Sign-constrained least-squares multipliers on the active set.
 
-    Solves min ||grad + J_A' lam_A + lam_xA||^2 with lam >= 0 for active upper bounds, <= 0 for
-    active lower bounds, free for equalities; inactive constraints get zero multipliers.
+    Seeks min ||grad + J_A' lam_A + lam_xA|| with lam >= 0 for active upper bounds, <= 0 for
+    active lower bounds, free for equalities; inactive constraints get zero multipliers. An
+    active-set loop on the signs (Lawson-Hanson's, dropping every wrong-signed multiplier of a
+    round at once and bounded by LSQ_MAX_ROUNDS) solves a sparse regularised least-squares
+    problem per round; whatever it returns is then measured like any other multipliers, so a
+    loop that stops early can only make a true KKT point fail, never a wrong one pass.
     """
     n, m = nlp.n, nlp.m
-
-    def active(v: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, ...]:
-        at_lo = np.isfinite(lo) & (np.abs(v - lo) <= tol.active * np.maximum(1.0, np.abs(lo)))
-        at_hi = np.isfinite(hi) & (np.abs(hi - v) <= tol.active * np.maximum(1.0, np.abs(hi)))
-        return at_lo, at_hi
-
-    glo, ghi = active(gx, nlp.lbg, nlp.ubg)
-    xlo, xhi = active(x, nlp.lbx, nlp.ubx)
+    glo, ghi = active_sets(gx, nlp.lbg, nlp.ubg, tol.active)
+    xlo, xhi = active_sets(x, nlp.lbx, nlp.ubx, tol.active)
     eq = nlp.lbg == nlp.ubg
     grow = np.flatnonzero(eq | glo | ghi)
     xrow = np.flatnonzero(xlo | xhi)
@@ -120,42 +224,97 @@ def _lsq_multipliers(nlp: NLP, x: np.ndarray, gx: np.ndarray, grad: np.ndarray,
     if k == 0:
         return lam_g, lam_x
     E = sp.csr_matrix((np.ones(xrow.size), (xrow, np.arange(xrow.size))), shape=(n, xrow.size))
-    A = sp.hstack([J[grow].T, E]).tocsr()
-    if n * k <= 4_000_000:
-        sol = lsq_linear(A.toarray(), -grad, bounds=(lower, upper), method="bvls"
-                         if k <= 200 else "trf", tol=1e-14, max_iter=2000)
-    else:
-        sol = lsq_linear(A, -grad, bounds=(lower, upper), lsq_solver="lsmr", tol=1e-12,
-                         max_iter=5000)
-    lam_g[grow] = sol.x[: grow.size]
-    lam_x[xrow] = sol.x[grow.size:]
+    A = sp.hstack([J[grow].T, E]).tocsc()
+    # regularisation: small against the columns' scale, so the bias in the residual is far
+    # below the tolerances while a rank-deficient A still factors
+    col_scale = max(1.0, float(abs(A).max())) if A.nnz else 1.0
+    delta = 1e-12 * col_scale**2
+    free = np.ones(k, bool)
+    y = np.zeros(k)
+    for _ in range(LSQ_MAX_ROUNDS):
+        cols = np.flatnonzero(free)
+        if cols.size == 0:
+            break
+        y = np.zeros(k)
+        y[cols] = _regularised_lsq(A[:, cols], grad, delta)
+        wrong = (y < lower) | (y > upper)
+        if not wrong.any():
+            break
+        free &= ~wrong
+    y = np.clip(y, lower, upper)
+    lam_g[grow] = y[: grow.size]
+    lam_x[xrow] = y[grow.size:]
     return lam_g, lam_x
 
 
+@dataclass
+class _Dual:
+    stat: float
+    stat_s: float
+    comp: float
+    comp_s: float
+
+    def excess(self, tol: Tolerances) -> float:
+        """The largest ratio of a measure to its tolerance (<= 1: passes)."""
+        return max(self.stat_s / tol.dual, self.stat / tol.dual_abs,
+                   self.comp_s / tol.complementarity, self.comp / tol.complementarity_abs)
+
+    def passes(self, tol: Tolerances) -> bool:
+        return self.excess(tol) <= 1.0
+
+
 def _dual_measures(nlp: NLP, x: np.ndarray, gx: np.ndarray, grad: np.ndarray,
-                   J: sp.csr_matrix, lam_g: np.ndarray, lam_x: np.ndarray
-                   ) -> tuple[float, float, float, float]:
-    r = grad + (J.T @ lam_g if nlp.m else 0.0) + lam_x
-    stat = float(np.max(np.abs(r))) if r.size else 0.0
+                   J: sp.csr_matrix, lam_g: np.ndarray, lam_x: np.ndarray,
+                   tol: Tolerances) -> _Dual:
+    r = stationarity_residual(nlp, x, lam_g, lam_x, grad, J)
+    stat = float(np.max(np.abs(r), initial=0.0))
     lam_norm1 = float(np.sum(np.abs(lam_g)) + np.sum(np.abs(lam_x)))
-    s_d = max(1.0, float(np.max(np.abs(grad))) if grad.size else 0.0,
-              lam_norm1 / (100.0 * (nlp.n + nlp.m)))
+    s_d = max(1.0, float(np.max(np.abs(grad), initial=0.0)),
+              lam_norm1 / (tol.scale_max * (nlp.n + nlp.m)))
     comp = 0.0
     if nlp.m:
         comp = float(np.max(_comp(lam_g, gx, nlp.lbg, nlp.ubg), initial=0.0))
     comp = max(comp, float(np.max(_comp(lam_x, x, nlp.lbx, nlp.ubx), initial=0.0)))
     lam_max = max(float(np.max(np.abs(lam_g), initial=0.0)),
                   float(np.max(np.abs(lam_x), initial=0.0)))
-    return stat, stat / s_d, comp, comp / max(1.0, lam_max)
+    s_c = max(1.0, lam_max)
+    return _Dual(stat, stat / min(tol.scale_max, s_d), comp, comp / min(tol.scale_max, s_c))
+
+
+def _primal_measures(nlp: NLP, x: np.ndarray, gx: np.ndarray) -> tuple[float, float]:
+    """(inf_pr, inf_pr_scaled) over bounds and rows, the complementarity rows excluded."""
+    vx, sx = _violation(x, nlp.lbx, nlp.ubx)
+    rows = slice(0, getattr(nlp, "comp_product_start", nlp.m))
+    vg, sg = _violation(gx[rows], nlp.lbg[rows], nlp.ubg[rows])
+    return (float(max(np.max(vx, initial=0.0), np.max(vg, initial=0.0))),
+            float(max(np.max(sx, initial=0.0), np.max(sg, initial=0.0))))
+
+
+def _failed(reason: str, f: float = float("nan")) -> Verification:
+    nan = float("nan")
+    return Verification(False, reason, nan, nan, nan, nan, "none", nan, nan, nan, f, None,
+                        None, second_order_reason="no point to test")
+
+
+def _returned_multipliers(nlp: NLP, lam_g: np.ndarray | None, lam_x: np.ndarray | None
+                          ) -> tuple[np.ndarray, np.ndarray] | None:
+    if lam_g is None and lam_x is None:
+        return None
+    lg = np.zeros(nlp.m) if lam_g is None else np.asarray(lam_g, float).reshape(-1)
+    lx = np.zeros(nlp.n) if lam_x is None else np.asarray(lam_x, float).reshape(-1)
+    if lg.shape != (nlp.m,) or lx.shape != (nlp.n,) or not (
+            np.all(np.isfinite(lg)) and np.all(np.isfinite(lx))):
+        return None
+    return lg, lx
 
 
 def verify(nlp: NLP, x: np.ndarray | None, lam_g: np.ndarray | None = None,
-           lam_x: np.ndarray | None = None, tol: Tolerances = Tolerances()) -> Verification:
-    """Check a point against the KKT conditions of ``nlp``; never raises on bad solver output."""
-    nan = float("nan")
+           lam_x: np.ndarray | None = None, tol: Tolerances = DEFAULT_TOLERANCES,
+           second_order: bool = True) -> Verification:
+    """Check a point against the KKT conditions of ``nlp`` (the rule: module docstring) and,
+    where they hold, the second-order test; never raises on bad solver output."""
     if x is None or np.asarray(x).shape != (nlp.n,) or not np.all(np.isfinite(x)):
-        return Verification(False, "no finite point of the right size", nan, nan, nan, nan,
-                            "none", nan, nan, nan, nan, None, None)
+        return _failed("no finite point of the right size")
     x = np.asarray(x, float)
     try:
         fx = nlp.f_raw(x)
@@ -163,42 +322,50 @@ def verify(nlp: NLP, x: np.ndarray | None, lam_g: np.ndarray | None = None,
         grad = nlp.grad_raw(x)
         J = nlp.jac_raw(x)
     except Exception as exc:  # an evaluation failure at the returned point is a failed check
-        return Verification(False, f"evaluation failed: {exc}", nan, nan, nan, nan, "none",
-                            nan, nan, nan, nan, None, None)
+        return _failed(f"evaluation failed: {exc}")
     if not (np.isfinite(fx) and np.all(np.isfinite(gx)) and np.all(np.isfinite(grad))):
-        return Verification(False, "non-finite f, g or gradient at the point", nan, nan, nan,
-                            nan, "none", nan, nan, nan, fx, None, None)
-    vx, sx = _violation(x, nlp.lbx, nlp.ubx)
-    vg, sg = _violation(gx, nlp.lbg, nlp.ubg)
-    inf_pr = float(max(np.max(vx, initial=0.0), np.max(vg, initial=0.0)))
-    inf_pr_s = float(max(np.max(sx, initial=0.0), np.max(sg, initial=0.0)))
+        return _failed("non-finite f, g or gradient at the point", fx)
+    inf_pr, inf_pr_s = _primal_measures(nlp, x, gx)
     mpcc = nlp.comp_residual(x)
 
-    candidates = []
-    stat_ret = nan
-    if lam_g is not None or lam_x is not None:
-        lg = np.zeros(nlp.m) if lam_g is None else np.asarray(lam_g, float).reshape(-1)
-        lx = np.zeros(nlp.n) if lam_x is None else np.asarray(lam_x, float).reshape(-1)
-        if lg.shape == (nlp.m,) and lx.shape == (nlp.n,) and np.all(np.isfinite(lg)) \
-                and np.all(np.isfinite(lx)):
-            meas = _dual_measures(nlp, x, gx, grad, J, lg, lx)
-            stat_ret = meas[0]
-            candidates.append(("returned", lg, lx, meas))
-    ok_ret = bool(candidates) and candidates[0][3][1] <= tol.dual \
-        and candidates[0][3][3] <= tol.complementarity
-    if not ok_ret:
-        lg, lx = _lsq_multipliers(nlp, x, gx, grad, J, tol)
-        candidates.append(("lsq", lg, lx, _dual_measures(nlp, x, gx, grad, J, lg, lx)))
-    # prefer the candidate that passes; among equals the solver's own multipliers
-    best = min(candidates, key=lambda c: (not (c[3][1] <= tol.dual
-                                               and c[3][3] <= tol.complementarity), c[3][1]))
-    source, lg, lx, (stat, stat_s, comp, comp_s) = best
+    candidates: list[tuple[str, np.ndarray, np.ndarray, _Dual]] = []
+    stat_ret = float("nan")
+    returned = _returned_multipliers(nlp, lam_g, lam_x)
+    if returned is not None:
+        meas = _dual_measures(nlp, x, gx, grad, J, *returned, tol)
+        stat_ret = meas.stat
+        candidates.append(("returned", *returned, meas))
+    if not (candidates and candidates[0][3].passes(tol)):
+        lg, lx = lsq_multipliers(nlp, x, gx, grad, J, tol)
+        candidates.append(("lsq", lg, lx, _dual_measures(nlp, x, gx, grad, J, lg, lx, tol)))
+    # prefer the candidate that passes (the solver's own first); else the least failing one
+    source, lg, lx, d = min(candidates, key=lambda c: (not c[3].passes(tol),
+                                                       max(1.0, c[3].excess(tol))))
     reasons = []
     if inf_pr_s > tol.primal:
         reasons.append(f"primal infeasibility {inf_pr_s:.2e} > {tol.primal:g}")
-    if stat_s > tol.dual:
-        reasons.append(f"stationarity {stat_s:.2e} > {tol.dual:g}")
-    if comp_s > tol.complementarity:
-        reasons.append(f"complementarity {comp_s:.2e} > {tol.complementarity:g}")
-    return Verification(not reasons, "; ".join(reasons) or "ok", inf_pr, inf_pr_s, stat,
-                        stat_s, source, comp, comp_s, mpcc, fx, lg, lx, stat_ret)
+    if inf_pr > tol.primal_abs:
+        reasons.append(f"absolute primal infeasibility {inf_pr:.2e} > {tol.primal_abs:g}")
+    if d.stat_s > tol.dual:
+        reasons.append(f"stationarity {d.stat_s:.2e} > {tol.dual:g}")
+    if d.stat > tol.dual_abs:
+        reasons.append(f"absolute stationarity {d.stat:.2e} > {tol.dual_abs:g}")
+    if d.comp_s > tol.complementarity:
+        reasons.append(f"complementarity {d.comp_s:.2e} > {tol.complementarity:g}")
+    if d.comp > tol.complementarity_abs:
+        reasons.append(f"absolute complementarity {d.comp:.2e} > {tol.complementarity_abs:g}")
+    if nlp.meta.n_comp and not mpcc <= tol.mpcc:
+        reasons.append(f"MPCC residual {mpcc:.2e} > {tol.mpcc:g}")
+    out = Verification(not reasons, "; ".join(reasons) or "ok", inf_pr, inf_pr_s, d.stat,
+                       d.stat_s, source, d.comp, d.comp_s, mpcc, fx, lg, lx, stat_ret)
+    if not out.verified:
+        out.second_order_reason = "not first-order verified"
+    elif second_order:
+        from robobench.second_order import second_order_test
+
+        so = second_order_test(nlp, x, gx, J, lg, lx, tol)
+        out.second_order, out.second_order_min_eig, out.second_order_reason = \
+            so.verdict, so.min_eig, so.reason
+    else:
+        out.second_order_reason = "not requested"
+    return out

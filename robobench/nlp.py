@@ -265,6 +265,10 @@ class NLP:
                         rows.append(side[k])
                         lbg.append(0.0)
                         ubg.append(INF)
+        #: rows from here to m transcribe G*H (product, relaxation or smoothing rows); kkt.py
+        #: measures their feasibility on the pairs themselves (the MPCC residual)
+        self.comp_product_start = len(lbg)
+        if n_comp:
             prod = G * H
             if form_name == "product-eq":
                 rows.append(prod)

@@ -84,3 +84,141 @@ def test_mpcc_residual_is_measured():
     assert v.mpcc_residual == 0.0 and v.verified, v.reason
     v = verify(nlp, np.array([0.5, 0.5]))
     assert v.mpcc_residual == pytest.approx(0.5) and not v.verified
+
+
+# ---------------------------------------------------------------- adversarial points (issue 10)
+# Each of these was verified by the verifier before issue 10; each must be rejected: first-order
+# cases by `verified`, second-order cases by `second_order == "fail"` (so `solved` is false).
+
+def _plain(name: str, f_of, n: int = 2, lbx=None, g_of=None, lbg=(), ubg=(), comp=None):
+    import casadi as ca
+
+    from robobench.nlp import INF, ProblemDef, compile_nlp
+
+    x = ca.SX.sym("x", n)
+    g = g_of(x) if g_of else ca.SX(0, 1)
+    G, H = comp(x) if comp else (None, None)
+    return compile_nlp(ProblemDef(
+        name=name, family="classic", x=x, f=f_of(x), g=g, lbg=np.array(lbg, float),
+        ubg=np.array(ubg, float), lbx=-INF * np.ones(n) if lbx is None else np.array(lbx),
+        ubx=INF * np.ones(n), x0=np.ones(n), comp_G=G, comp_H=H))
+
+
+def test_huge_multiplier_on_the_product_row_does_not_verify_a_non_stationary_point():
+    """mpcc-toy at (0, 0): f = 2, not B-stationary; lam_x = (2, 2) has the wrong sign for the
+    active lower bounds, and lam_g = 1e8 on the degenerate G*H row used to scale that away."""
+    nlp = build_problem("mpcc-toy")
+    for big in (1e6, 1e8, 1e12):
+        v = verify(nlp, np.zeros(2), np.array([big]), np.array([2.0, 2.0]))
+        assert not v.verified, (big, v.reason)
+        assert "complementarity" in v.reason
+
+
+def test_cancelling_multipliers_on_duplicated_rows_do_not_verify():
+    """x0 + x1 = 1 twice; (0.5, 0.5) is feasible but not stationary for x0^2 + 2 x1: the
+    multipliers (1e9, -1e9) cancel in J' lam and used to inflate the stationarity scale."""
+    nlp = _plain("dup-rows", lambda x: x[0] ** 2 + 2 * x[1],
+                 g_of=lambda x: __import__("casadi").vertcat(x[0] + x[1], x[0] + x[1]),
+                 lbg=(1, 1), ubg=(1, 1))
+    x = np.array([0.5, 0.5])
+    v = verify(nlp, x, np.array([1e9, -1e9]), np.zeros(2))
+    assert v.inf_pr < 1e-12 and not v.verified and "stationarity" in v.reason
+    assert not verify(nlp, x).verified  # and no least-squares multiplier rescues it
+
+
+def test_one_steep_gradient_entry_does_not_loosen_every_row():
+    """f = 1e6 x0 + x1^2, x0 >= 0: at (0, 0.25) the x1 row is off by 0.5, which a gradient
+    scale of 1e6 used to hide."""
+    nlp = _plain("steep", lambda x: 1e6 * x[0] + x[1] ** 2, lbx=[0.0, -np.inf])
+    v = verify(nlp, np.array([0.0, 0.25]))
+    assert v.stationarity_source == "lsq" and not v.verified, v.reason
+    assert verify(nlp, np.array([0.0, 0.0])).verified  # the true minimum still verifies
+
+
+def test_complementarity_rows_are_judged_on_the_pairs():
+    """G = H = 2.2e-4 satisfies the product row G*H = 5e-8 to 1e-6, but is no complementary
+    point: the MPCC residual (2.2e-4) is part of `verified`."""
+    nlp = build_problem("mpcc-toy")
+    x = np.array([2.2e-4, 2.2e-4])
+    lam_x = np.zeros(2)
+    v = verify(nlp, x, np.zeros(1), lam_x)
+    assert abs(nlp.g_raw(x)[0]) < 1e-7
+    assert not v.verified and "MPCC residual" in v.reason
+    assert v.mpcc_residual == pytest.approx(2.2e-4)
+
+
+@pytest.mark.parametrize("name,f_of", [("maximum", lambda x: -x[0] ** 2 - x[1] ** 2),
+                                       ("saddle", lambda x: x[0] ** 2 - x[1] ** 2)])
+def test_stationary_points_that_are_not_minima_fail_second_order(name, f_of):
+    nlp = _plain(name, f_of)
+    v = verify(nlp, np.zeros(2))
+    assert v.verified  # first-order conditions hold exactly ...
+    assert v.second_order == "fail"  # ... but it is no minimum
+    assert v.second_order_min_eig == pytest.approx(-2.0)
+
+
+def test_strict_minimum_passes_second_order():
+    nlp = _plain("strict-min", lambda x: x[0] ** 2 + 3 * x[1] ** 2 + x[0] * x[1])
+    v = verify(nlp, np.zeros(2))
+    assert v.verified and v.second_order == "pass"
+    assert v.second_order_min_eig == pytest.approx(4 - np.sqrt(5), rel=1e-9)
+
+
+def test_constrained_saddle_fails_and_constrained_minimum_passes():
+    """On the circle x0^2 + x1^2 = 1, f = x1: (0, -1) is the minimum, (0, 1) the maximum; both
+    are KKT points (lam = 0.5 and -0.5)."""
+    import casadi as ca
+
+    nlp = _plain("circle", lambda x: x[1], g_of=lambda x: ca.sumsqr(x), lbg=(1,), ubg=(1,))
+    lo = verify(nlp, np.array([0.0, -1.0]), np.array([0.5]), np.zeros(2))
+    hi = verify(nlp, np.array([0.0, 1.0]), np.array([-0.5]), np.zeros(2))
+    assert lo.verified and lo.second_order == "pass"
+    assert hi.verified and hi.second_order == "fail"
+
+
+def test_biactive_mpcc_point_is_degenerate():
+    """f = x0^2 + x1^2 - 3 x0 x1 on 0 <= x0 ⟂ x1 >= 0 at (0, 0): a local minimum on the MPCC
+    (f = t^2 along each branch) while the NLP Hessian has negative curvature along (1, 1): the
+    bounds are weakly active and the product row's multiplier is not unique."""
+    nlp = _plain("biactive", lambda x: x[0] ** 2 + x[1] ** 2 - 3 * x[0] * x[1],
+                 comp=lambda x: (x[0], x[1]))
+    v = verify(nlp, np.zeros(2))
+    assert v.verified and v.second_order == "degenerate", v.second_order_reason
+
+
+def test_second_order_dense_and_sparse_paths_agree():
+    """The sparse (penalty + shift-invert Lanczos) path finds the dense path's eigenvalue."""
+    from robobench.second_order import second_order_test
+
+    nlp = build_problem("cartpole-swingup:N=10")
+    x = nlp.x0
+    lam_g = np.random.default_rng(0).standard_normal(nlp.m)
+    lam_x = np.zeros(nlp.n)
+    gx, J = nlp.g_raw(x), nlp.jac_raw(x)
+    dense = second_order_test(nlp, x, gx, J, lam_g, lam_x, Tolerances(), dense_max=10_000)
+    sparse = second_order_test(nlp, x, gx, J, lam_g, lam_x, Tolerances(), dense_max=0)
+    assert np.isfinite(dense.min_eig)
+    assert sparse.min_eig == pytest.approx(dense.min_eig, rel=1e-5, abs=1e-6)
+    assert sparse.verdict == dense.verdict
+
+
+def test_second_order_above_the_cap_is_skipped_with_a_reason():
+    from robobench.second_order import second_order_test
+
+    nlp = _plain("strict-min", lambda x: x[0] ** 2 + x[1] ** 2)
+    x = np.zeros(2)
+    so = second_order_test(nlp, x, nlp.g_raw(x), nlp.jac_raw(x), np.zeros(0), np.zeros(2),
+                           Tolerances(), max_n=1)
+    assert so.verdict == "skipped" and "size cap" in so.reason
+
+
+def test_least_squares_multipliers_recover_a_real_solution():
+    """Ipopt's solution of a collocation problem verifies with the sparse least-squares
+    multipliers alone, and they match Ipopt's own."""
+    from robobench.solvers import get_solver
+
+    nlp = build_problem("cartpole-swingup:N=25")
+    res = get_solver("ipopt")().solve(nlp, nlp.x0, None, None, {})
+    v = verify(nlp, res.x)
+    assert v.verified and v.stationarity_source == "lsq", v.reason
+    assert np.max(np.abs(v.lam_g - res.lam_g)) < 1e-4 * max(1.0, np.max(np.abs(res.lam_g)))
