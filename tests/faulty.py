@@ -92,5 +92,36 @@ class LiarSolver(Solver):
         return Result(Status.CONVERGED, "optimal (not really)", x0.copy())
 
 
+class PatientSolver(Solver):
+    """Tiny gradient steps until its own max_time runs out: returns its last iterate with
+    status time_limit, as a real solver does when the runner hands it the run's time."""
+
+    name = "test-patient"
+
+    def _solve(self, nlp, x0, lam_g0, lam_x0, opts):
+        x = x0.copy()
+        t0 = time.perf_counter()
+        k = 0
+        while time.perf_counter() - t0 < opts["max_time"]:
+            x = np.clip(x - 1e-9 * nlp.grad(x), nlp.lbx, nlp.ubx)
+            k += 1
+            time.sleep(0.01)
+        return Result(Status.TIME_LIMIT, f"max_time {opts['max_time']:.6g} s reached", x,
+                      iterations=k)
+
+
+class DualLiarSolver(Solver):
+    """Claims convergence at mpcc-toy's (0, 0) (f = 2, not B-stationary) with multipliers that
+    used to fool the verifier: lam_x = (2, 2) of the wrong sign, scaled away by lam_g = 1e8 on
+    the degenerate product row."""
+
+    name = "test-dual-liar"
+
+    def _solve(self, nlp, x0, lam_g0, lam_x0, opts):
+        return Result(Status.CONVERGED, "optimal (with made-up multipliers)", np.zeros(nlp.n),
+                      np.full(nlp.m, 1e8), np.full(nlp.n, 2.0))
+
+
 FAULTY = {c.name: c.__name__ for c in (GoodSolver, SegfaultSolver, HangSolver, RaiseSolver,
-                                       NaNSolver, ExitSolver, MemorySolver, LiarSolver)}
+                                       NaNSolver, ExitSolver, MemorySolver, LiarSolver,
+                                       PatientSolver, DualLiarSolver)}

@@ -53,7 +53,8 @@ def test_kill_9_then_resume_keeps_every_finished_run_once(tmp_path):
         time.sleep(0.05)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
-    before = {p.name: p.stat().st_mtime_ns for p in runs.glob("*.parquet")}
+    # a fragment the kill caught mid-write is a hidden temporary file, never a stored run
+    before = {p.name: p.stat().st_mtime_ns for p in runs.glob("[!.]*.parquet")}
     assert 5 <= len(before) < 60
     done = subprocess.run(cmd, env=env(), capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr

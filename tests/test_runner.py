@@ -142,3 +142,136 @@ def test_relax_homotopy_totals_and_one_continuing_trace():
         assert all(b >= a for a, b in zip(values, values[1:], strict=False)), key
     assert len({r["iteration"] for r in trace}) == len(trace)  # no iteration number reused
     assert trace[-1]["n_grad"] <= row["n_grad"]  # the trace never exceeds the total count
+
+
+# ---------------------------------------------------------------- limits and budgets (issue 10, 14)
+META = ("family", "robot", "n", "m", "n_eq", "n_comp", "f_best")
+
+
+def test_failed_and_timed_out_rows_carry_the_problem_metadata(tmp_path):
+    store = Store(tmp_path)
+    specs = [spec(name, 0, problem="mpcc-toy", timeout=3.0)
+             for name in ("test-hang", "test-raise", "test-segfault")]
+    execute_plan(specs, store, jobs=2)
+    df = store.runs()
+    assert set(df["status"]) == {"time_limit", "error"}
+    for col in META:
+        assert df[col].notna().all(), col
+    assert (df["family"] == "mpcc").all() and (df["n_comp"] == 1).all()
+
+
+def test_the_solver_gets_the_run_time_limit_and_keeps_its_point(tmp_path):
+    """The runner hands its wall-clock limit (less the margin) to the solver's max_time: a
+    solver that runs out of time returns its last iterate and counters, stored, not killed."""
+    store = Store(tmp_path)
+    (row,) = execute_plan([spec("test-patient", 0, timeout=3.0)], store)
+    assert row["status"] == "time_limit" and "max_time" in row["message"]
+    max_time = float(row["message"].split()[1])
+    assert 1.5 < max_time <= 3.0 - 0.5  # limit - build - max(0.5 s, 10 %)
+    stored = store.read_run(row["run_key"])
+    assert stored["x"] is not None and stored["n_grad"] > 0 and stored["family"]
+
+
+@pytest.fixture
+def temporary_problem():
+    """Register a test-only problem for one test, and remove it afterwards."""
+    from robobench.problems import register_problem, registry
+
+    names = []
+
+    def register(name, builder):
+        names.append(name)
+        register_problem(name, "classic")(builder)
+
+    yield register
+    for name in names:
+        registry._PROBLEMS.pop(name, None)
+
+
+def test_the_wall_clock_limit_covers_problem_construction(tmp_path, temporary_problem):
+    """A problem whose construction takes 30 s under a 1 s limit costs about 1 s, not 30."""
+    import time
+
+    from robobench.problems.classic import rosenbrock_box
+
+    def slow():
+        time.sleep(30)
+        return rosenbrock_box()
+
+    temporary_problem("test-slow-build", slow)
+    t = time.perf_counter()
+    (row,) = execute_plan([spec("test-good", 0, problem="test-slow-build", timeout=1.0)],
+                          Store(tmp_path))
+    assert time.perf_counter() - t < 10
+    assert row["status"] == "time_limit" and "construction" in row["message"], row["message"]
+
+
+def test_memory_cap_covers_problem_construction(tmp_path, temporary_problem):
+    from pathlib import Path
+
+    from robobench.problems.classic import rosenbrock_box
+
+    def fat():
+        hog = np.ones(400_000_000)  # 3.2 GB
+        return rosenbrock_box() if hog[0] else None
+
+    temporary_problem("test-fat-build", fat)
+    vm_kb = next(int(line.split()[1]) for line in Path("/proc/self/status").read_text()
+                 .splitlines() if line.startswith("VmSize:"))
+    cap_mb = vm_kb // 1024 + 1024
+    (row,) = execute_plan([spec("test-good", 0, problem="test-fat-build")], Store(tmp_path),
+                          memory_mb=cap_mb)
+    assert row["status"] == "error" and "memory cap" in row["message"], row["message"]
+    # and the driver's own limit is restored afterwards
+    np.ones(400_000_000)[0] += 1
+
+
+def _slow_verify(*args, **kwargs):
+    import time
+
+    time.sleep(60)
+
+
+def test_verification_runs_on_its_own_budget_and_never_costs_the_solve(monkeypatch):
+    """A verification that does not finish is stored as such: the solve's point, status and
+    counters are kept, `verified` is false and the reason says so."""
+    import robobench.bench.worker as worker
+
+    monkeypatch.setattr(worker, "verify", _slow_verify)  # inherited by the forked worker
+    s = spec("test-good", 0, timeout=30.0)
+    (payload,) = list(run_isolated([Job(s)], verify_timeout=1.0))
+    row = payload["row"]
+    assert row["status"] == "converged" and row["x"] is not None and row["n_grad"] > 0
+    assert not row["verified"] and not row["solved"]
+    assert "verification did not finish within 1 s" in row["verify_reason"]
+
+
+def test_a_crashing_verification_keeps_the_solve(monkeypatch):
+    import os
+
+    import robobench.bench.worker as worker
+
+    monkeypatch.setattr(worker, "verify", lambda *a, **k: os._exit(7))
+    (payload,) = list(run_isolated([Job(spec("test-good", 0))]))
+    row = payload["row"]
+    assert row["status"] == "converged" and row["x"] is not None
+    assert not row["verified"] and "verification failed" in row["verify_reason"]
+
+
+def test_a_lying_solvers_claimed_optimum_is_not_verified(tmp_path):
+    (row,) = execute_plan([spec("test-dual-liar", 0, problem="mpcc-toy")], Store(tmp_path))
+    assert row["status"] == "converged"
+    assert not row["verified"] and not row["solved"], row["verify_reason"]
+
+
+def test_solved_means_verified_and_second_order_not_failing():
+    from robobench.bench.worker import solved_flag
+    from robobench.kkt import Verification
+
+    def ver(ok, so):
+        nan = float("nan")
+        return Verification(ok, "", 0, 0, 0, 0, "returned", 0, 0, 0, 1.0, None, None, nan, so)
+
+    assert solved_flag(ver(True, "pass")) and solved_flag(ver(True, "degenerate"))
+    assert solved_flag(ver(True, "skipped"))
+    assert not solved_flag(ver(True, "fail")) and not solved_flag(ver(False, "pass"))

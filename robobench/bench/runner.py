@@ -3,6 +3,13 @@
 Order of work: runs whose start is a stored solution (warm starts) go after the runs they
 start from, and read that solution back from the store, never from memory, so a resumed or
 distributed study behaves exactly like an uninterrupted one.
+
+Problem construction is part of a run's limits: the driver builds each (problem, formulation)
+once under the largest wall-clock limit of its runs and the memory cap (robobench/bench/
+construction.py), and charges the build's duration to every run on it; a build over a run's
+limit makes that run a ``time_limit`` row without forking a worker. Every row a run leaves,
+failed or timed out ones included, carries the problem's metadata (family, robot, n, m, n_eq,
+n_comp, f_best), so that every report filter sees it.
 """
 
 from __future__ import annotations
@@ -12,11 +19,11 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from typing import Any
 
+from robobench.bench.construction import Built, build_all
 from robobench.bench.environment import capture
-from robobench.bench.executor import DEFAULT_MEMORY_MB, Job, run_isolated
-from robobench.bench.spec import RunSpec, transcription
+from robobench.bench.executor import DEFAULT_MEMORY_MB, Job, failure_payload, run_isolated
+from robobench.bench.spec import RunSpec
 from robobench.bench.store import Store
-from robobench.problems import build_problem
 from robobench.solvers import get_solver
 
 RERUN_CHOICES = ("none", "failed", "timeouts", "all")
@@ -60,10 +67,29 @@ def _dedupe(specs: Iterable[RunSpec]) -> list[RunSpec]:
     return list(seen.values())
 
 
-def precompile(specs: Iterable[RunSpec]) -> None:
-    """Build every (problem, formulation) once in the driver, so forked workers inherit it."""
-    for prob, form in sorted({(s.problem, s.formulation) for s in specs}):
-        build_problem(prob, transcription(form))
+def precompile(specs: Iterable[RunSpec], memory_mb: int = 0
+               ) -> dict[tuple[str, str], Built]:
+    """Build every (problem, formulation) once in the driver, so forked workers inherit it;
+    each build under the largest wall-clock limit of its runs and the memory cap."""
+    specs = list(specs)
+    limits: dict[tuple[str, str], float] = {}
+    for s in specs:
+        key = (s.problem, s.formulation)
+        limits[key] = max(limits.get(key, 0.0), s.timeout)
+    return build_all(limits, memory_mb)
+
+
+def _job_or_row(spec: RunSpec, built: Built, warm: dict[str, Any] | None, charge: bool
+                ) -> Job | dict[str, Any]:
+    """The run's job, or its failed row if its problem could not be built within its limits."""
+    if built.failure is not None:
+        status, reason = built.failure
+        return failure_payload(spec, status, reason, built.seconds)
+    if built.seconds >= spec.timeout:
+        return failure_payload(spec, "time_limit", f"problem construction took "
+                               f"{built.seconds:.3g} s, over the wall-clock limit of "
+                               f"{spec.timeout:g} s", built.seconds)
+    return Job(spec, warm, built.seconds if charge else 0.0)
 
 
 def execute_plan(todo: list[RunSpec], store: Store, jobs: int = 1,
@@ -76,18 +102,28 @@ def execute_plan(todo: list[RunSpec], store: Store, jobs: int = 1,
     env = capture({s: get_solver(s).versions() for s in solvers
                    if get_solver(s).available()[0]})
     env_id = store.write_environment(env)
-    precompile(todo)
+    built = precompile(todo, memory_mb)
+    dask = backend.startswith("dask")
     rows: list[dict[str, Any]] = []
     for phase in sorted({s.phase for s in todo}):
-        batch = [Job(s, _warm_data(store, s)) for s in todo if s.phase == phase]
-        if backend.startswith("dask"):
+        # a Dask worker builds the problem itself, inside the run's clock: charge nothing here
+        items = [_job_or_row(s, built[(s.problem, s.formulation)], _warm_data(store, s),
+                             charge=not dask) for s in todo if s.phase == phase]
+        batch = [j for j in items if isinstance(j, Job)]
+        results: Iterable[dict[str, Any]]
+        if dask:
             from robobench.bench.dask_backend import run_dask
 
             results = run_dask(batch, backend.partition(":")[2], memory_mb)
         else:
             results = run_isolated(batch, jobs, memory_mb)
-        for payload in results:
+        unbuilt = [j for j in items if not isinstance(j, Job)]
+        for payload in [*unbuilt, *results]:
             row = payload["row"]
+            meta = built[(row["problem"], row["formulation"])].meta or {}
+            for k, v in meta.items():
+                if row.get(k) is None:
+                    row[k] = v
             row["env_id"] = env_id
             row["git_commit"] = env["git_commit"]
             row["host"] = env["host"]

@@ -3,6 +3,12 @@
 The worker never writes to the store (the driver does, atomically), so a worker that dies
 mid-run leaves nothing half-written. Solver time is the adapter's own timing of the solve;
 verification (kkt.py) is timed separately as ``verify_time``.
+
+Two stages, two budgets: :func:`execute` hands the solver's payload (point, status, counters,
+trace) to ``send`` before verification starts, so a verification that crashes or runs out of
+its own budget (bench/executor.py) never costs the solve. The solver is given the run's
+remaining wall-clock time as its own ``max_time`` (:func:`solver_options`), so a solver that
+runs out of time returns its last iterate instead of being killed with nothing stored.
 """
 
 from __future__ import annotations
@@ -17,7 +23,7 @@ import numpy as np
 
 from robobench import __version__
 from robobench.bench.spec import MPCC_HOMOTOPY, RunSpec, transcription
-from robobench.kkt import verify
+from robobench.kkt import Verification, verify
 from robobench.nlp import NLP, Counters
 from robobench.problems import build_problem
 from robobench.solvers import get_solver
@@ -25,8 +31,11 @@ from robobench.solvers.base import Result, Status
 
 HOMOTOPY_EPS = tuple(10.0 ** -k for k in range(0, 9))  # 1, 0.1, ..., 1e-8
 
-MPCC_RESIDUAL_TOL = 1e-6
-MPCC_F_RTOL = 1e-4
+#: the solver's own time limit is the run's remaining wall-clock time less this margin: a
+#: fraction of the limit, at least MAX_TIME_MARGIN_MIN seconds (iteration granularity, and
+#: sending the result back)
+MAX_TIME_MARGIN = 0.1
+MAX_TIME_MARGIN_MIN = 0.5
 
 
 def contact_mode(nlp: NLP, x: np.ndarray | None, tol: float = 1e-6) -> str:
@@ -38,17 +47,27 @@ def contact_mode(nlp: NLP, x: np.ndarray | None, tol: float = 1e-6) -> str:
     return mode(nlp, x, tol)
 
 
-def solved_flag(nlp: NLP, verified: bool, f: float, mpcc_residual: float) -> bool:
-    """Success as the reports count it: verified, and for MPCC problems also complementarity
-    within 1e-6 and the objective within 1e-4 (relative) of the best known value."""
-    if not verified:
-        return False
-    if nlp.meta.n_comp == 0:
-        return True
-    if not mpcc_residual <= MPCC_RESIDUAL_TOL:
-        return False
-    fb = nlp.meta.f_best
-    return fb is None or (math.isfinite(f) and f <= fb + MPCC_F_RTOL * max(1.0, abs(fb)))
+def solved_flag(ver: Verification) -> bool:
+    """Success as the reports count it (``solved``): first-order verified (for MPCCs the
+    residual included, kkt.Tolerances.mpcc) and a second-order test that did not fail. How
+    close the objective came to the best known value is a separate measure (``best``, built by
+    the report from ``f``, ``f_best`` and the study's best verified value)."""
+    return bool(ver.verified) and ver.second_order != "fail"
+
+
+def solver_options(options: dict[str, Any], remaining: float) -> dict[str, Any]:
+    """The options the solver gets: the spec's, with ``max_time`` no later than the run's
+    remaining wall-clock time less the margin (the spec's own options, and so the run key,
+    are untouched)."""
+    margin = max(MAX_TIME_MARGIN_MIN, MAX_TIME_MARGIN * remaining)
+    cap = max(0.1, remaining - margin)
+    out = dict(options)
+    try:
+        own = float(out.get("max_time", math.inf))
+    except (TypeError, ValueError):
+        return out  # the adapter reports the bad value
+    out["max_time"] = min(own, cap)
+    return out
 
 
 def build_for(spec: RunSpec) -> NLP:
@@ -87,9 +106,14 @@ def _solve_homotopy(solver, nlp: NLP, x0, lg0, lx0, options) -> tuple[Result, NL
     res = None
     stage = nlp
     x, lg, lx = x0, lg0, lx0
+    budget = float(options.get("max_time", math.inf))
     for k, eps in enumerate(HOMOTOPY_EPS):
         stage = nlp.with_eps(eps)
-        res = solver.solve(stage, x, lg, lx, options)
+        left = budget - wall
+        if k and left <= 0:
+            break  # the stages share the time budget: the last stage's result stands
+        res = solver.solve(stage, x, lg, lx, {**options, "max_time": left}
+                           if math.isfinite(budget) else options)
         # this stage's rows continue the sequence: offsets are the totals of earlier stages
         it0 = trace[-1]["iteration"] + 1 if trace else 0
         g0, t0 = total.n_grad, wall
@@ -114,8 +138,15 @@ def _solve_homotopy(solver, nlp: NLP, x0, lg0, lx0, options) -> tuple[Result, NL
     return res, stage
 
 
-def execute(spec: RunSpec, warm: dict[str, Any] | None = None) -> dict[str, Any]:
-    """Run one spec and return {"row": ..., "trace": [...]}; exceptions become error rows."""
+def execute(spec: RunSpec, warm: dict[str, Any] | None = None,
+            send: Any = None, started: float | None = None) -> dict[str, Any]:
+    """Run one spec and return {"row": ..., "trace": [...]}; exceptions become error rows.
+
+    ``started`` is when the run's wall clock started (problem construction included; default:
+    now). With ``send``, the solver's payload is sent before verification starts and the
+    verification's fields after it ({"verification": {...}}): the driver keeps the first
+    whatever becomes of the second."""
+    t_start = time.perf_counter() if started is None else started
     row: dict[str, Any] = base_row(spec)
     try:
         nlp = build_for(spec)
@@ -127,27 +158,39 @@ def execute(spec: RunSpec, warm: dict[str, Any] | None = None) -> dict[str, Any]
         if not ok:
             raise RuntimeError(f"solver {spec.solver!r} is unavailable: {why}")
         solver = cls()
+        options = solver_options(spec.options, spec.timeout - (time.perf_counter() - t_start))
         if spec.formulation == MPCC_HOMOTOPY:
-            res, nlp = _solve_homotopy(solver, nlp, x0, lg0, lx0, spec.options)
+            res, nlp = _solve_homotopy(solver, nlp, x0, lg0, lx0, options)
         else:
-            res = solver.solve(nlp, x0, lg0, lx0, spec.options)
+            res = solver.solve(nlp, x0, lg0, lx0, options)
     except Exception as exc:
         row.update(status=Status.ERROR.value, message=f"{type(exc).__name__}: {exc}",
                    error_reason=_short_tb(exc), verified=False, solved=False)
         return {"row": row, "trace": []}
     row.update(result_fields(res))
+    row.update(verified=False, solved=False, f=res.f, f_best=nlp.meta.f_best,
+               verify_reason="not verified yet")
+    payload = {"row": row, "trace": res.trace}
+    if send is not None:
+        send(payload)
+    fields = verification_fields(nlp, res)
+    row.update(fields)
+    if send is not None:
+        send({"verification": fields})
+    return payload
+
+
+def verification_fields(nlp: NLP, res: Result) -> dict[str, Any]:
+    """The row's verification columns for a solver's result (kkt.verify, timed)."""
     t_v = time.perf_counter()
     ver = verify(nlp, res.x, res.lam_g, res.lam_x)
-    row["verify_time"] = time.perf_counter() - t_v
-    row.update(ver.as_row())
+    out: dict[str, Any] = {"verify_time": time.perf_counter() - t_v, **ver.as_row()}
     f = ver.f if np.isfinite(ver.f) else res.f
-    row["f"] = f
-    row["solved"] = solved_flag(nlp, ver.verified, f, ver.mpcc_residual)
     fb = nlp.meta.f_best
-    row["f_best"] = fb
-    row["obj_gap"] = (f - fb) if fb is not None and np.isfinite(f) else None
-    row["contact_mode"] = contact_mode(nlp, res.x)
-    return {"row": row, "trace": res.trace}
+    out.update(f=f, solved=solved_flag(ver), f_best=fb,
+               obj_gap=(f - fb) if fb is not None and np.isfinite(f) else None,
+               contact_mode=contact_mode(nlp, res.x))
+    return out
 
 
 def base_row(spec: RunSpec) -> dict[str, Any]:

@@ -1,0 +1,105 @@
+"""Problem construction in the driver, under the runs' own limits.
+
+The driver builds each (problem, formulation) once so that forked workers inherit the compiled
+CasADi functions (bench/executor.py). A build is part of what a run costs: a collocation
+problem of N = 2 000 takes half a minute to differentiate, so a ``--timeout 5`` that started
+counting only after the build would be no limit. Each build therefore runs under
+
+- the largest wall-clock limit among the runs on it, by SIGALRM (Python code is interrupted
+  between CasADi calls; one call, e.g. one ``hessian``, finishes first: seconds at most on the
+  problems measured), and
+- the memory cap, by lowering the driver's RLIMIT_AS soft limit to the runs' cap for the
+  duration of the build (and restoring it), so ``--memory`` means the same in construction as
+  in the solve.
+
+A build that fails either, or raises, becomes a failed row for each of its runs (the runner
+does that); the duration of a successful build is charged to each run on it.
+"""
+
+from __future__ import annotations
+
+import resource
+import signal
+import threading
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from typing import Any
+
+from robobench.bench.spec import transcription
+from robobench.errors import BadInput
+from robobench.problems import build_problem
+
+
+class ConstructionTimeout(Exception):
+    """Raised (by SIGALRM) in the driver when a build exceeds its wall-clock limit."""
+
+
+@dataclass
+class Built:
+    seconds: float
+    #: the problem's metadata for the rows (None when the build failed)
+    meta: dict[str, Any] | None = None
+    #: (status, reason) when the build failed
+    failure: tuple[str, str] | None = None
+
+
+@contextmanager
+def construction_limits(seconds: float, memory_mb: int) -> Iterator[None]:
+    """Wall-clock (SIGALRM, main thread only) and address-space limits for the block."""
+    use_alarm = threading.current_thread() is threading.main_thread() and seconds > 0
+    old_handler = None
+    if use_alarm:
+        def on_alarm(signum: int, frame: Any) -> None:
+            raise ConstructionTimeout(f"problem construction exceeded the wall-clock limit of "
+                                      f"{seconds:g} s")
+
+        old_handler = signal.signal(signal.SIGALRM, on_alarm)
+        signal.setitimer(signal.ITIMER_REAL, seconds)
+    soft, hard = resource.getrlimit(resource.RLIMIT_AS)
+    lowered = False
+    if memory_mb > 0:
+        cap = memory_mb * 1024 * 1024
+        if hard != resource.RLIM_INFINITY:
+            cap = min(cap, hard)
+        try:
+            resource.setrlimit(resource.RLIMIT_AS, (cap, hard))
+            lowered = True
+        except (ValueError, OSError):
+            pass
+    try:
+        yield
+    finally:
+        if lowered:
+            resource.setrlimit(resource.RLIMIT_AS, (soft, hard))
+        if use_alarm:
+            signal.setitimer(signal.ITIMER_REAL, 0)
+            signal.signal(signal.SIGALRM, old_handler)
+
+
+def build_one(problem: str, formulation: str, seconds: float, memory_mb: int) -> Built:
+    from robobench.bench.worker import meta_fields
+
+    t0 = time.perf_counter()
+    try:
+        with construction_limits(seconds, memory_mb):
+            nlp = build_problem(problem, transcription(formulation))
+    except ConstructionTimeout as exc:
+        return Built(time.perf_counter() - t0, failure=("time_limit", str(exc)))
+    except MemoryError:
+        return Built(time.perf_counter() - t0, failure=(
+            "error", f"MemoryError: problem construction exceeded the memory cap "
+            f"({memory_mb} MB)"))
+    except BadInput:
+        raise
+    except Exception as exc:  # a problem that cannot be built costs its runs, not the study
+        return Built(time.perf_counter() - t0, failure=(
+            "error", f"problem construction failed: {type(exc).__name__}: {exc}"[:2000]))
+    return Built(time.perf_counter() - t0, meta_fields(nlp))
+
+
+def build_all(limits: dict[tuple[str, str], float], memory_mb: int
+              ) -> dict[tuple[str, str], Built]:
+    """Build each (problem, formulation) under its wall-clock limit and the memory cap."""
+    return {key: build_one(*key, limits[key], memory_mb) for key in sorted(limits)}
