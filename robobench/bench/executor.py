@@ -103,7 +103,8 @@ def _child(conn: Connection, job: Job, memory_mb: int, shared: Any = None,
             conn.send(("verification", {"verified": False, "solved": False,
                                         "verify_reason": f"verification failed: {failure}"}))
     except Exception as exc:  # unpicklable or broken pipe
-        conn.send(("final", failure_payload(job.spec, "error", f"could not send the result: {exc}")))
+        conn.send(("final", failure_payload(job.spec, "error",
+                                            f"could not send the result: {exc}")))
     conn.close()
     os._exit(0)
 
@@ -212,8 +213,9 @@ def run_isolated(jobs: Iterable[Job], n_workers: int = 1, memory_mb: int = DEFAU
                 elif run.solved is not None:
                     payload = _verification_lost(run, f"verification failed: {why}")
                 else:
-                    payload = failure_payload(run.job.spec, "error", f"{why}; {_last_row(run.shared)}",
-                                       time.perf_counter() - run.t0)
+                    payload = failure_payload(run.job.spec, "error",
+                                              f"{why}; {_last_row(run.shared)}",
+                                              time.perf_counter() - run.t0)
                 yield _finish(run, payload)
             now = time.perf_counter()
             for conn, run in list(running.items()):
