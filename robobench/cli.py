@@ -1,4 +1,5 @@
-"""The ``robobench`` command: run, suite, report, list, show, plot.
+"""The ``robobench`` command: run, suite, report, list, show, plot (and the verifier's
+reverify, bench-verify: cli_verify.py).
 
 Bad input (unknown problem, solver, option, parameter, suite; malformed TOML; unwritable
 output) prints one line and exits with code 2, never a traceback. Heavy modules (CasADi,
@@ -340,6 +341,15 @@ def plot(run_key: str, results: str, out: str | None) -> None:
     path = plot_run(results, run_key, out)
     click.echo(f"plot written to {path}")
 
+
+def _register_verifier_commands() -> None:
+    from robobench.cli_verify import bench_verify, reverify
+
+    main.add_command(reverify)
+    main.add_command(bench_verify)
+
+
+_register_verifier_commands()
 
 if __name__ == "__main__":
     main()

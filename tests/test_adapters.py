@@ -14,7 +14,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from robobench.kkt import Tolerances, verify
+from robobench.kkt import Tolerances, stationarity, verify
 from robobench.nlp import INF, NLP, ProblemDef, compile_nlp
 from robobench.problems.classic import HS071_F, HS071_X, eq_qp_solution
 from robobench.problems.registry import build_problem
@@ -54,10 +54,7 @@ def _solve(name: str, problem: str | NLP, **kw: object) -> tuple[NLP, Result]:
 
 def _stationarity(nlp: NLP, res: Result) -> float:
     assert res.lam_g is not None and res.lam_x is not None
-    r = nlp.grad_raw(res.x) + res.lam_x
-    if nlp.m:
-        r = r + nlp.jac_raw(res.x).T @ res.lam_g
-    return float(np.max(np.abs(r)))
+    return stationarity(nlp, res.x, res.lam_g, res.lam_x)
 
 
 @pytest.mark.parametrize("name", ADAPTERS)
@@ -138,19 +135,48 @@ def test_fixed_variable_multiplier(name: str) -> None:
     assert res.lam_x is not None and res.lam_x[1] == pytest.approx(2.25, abs=1e-5)
 
 
+_EVALUATORS = {"n_f": ("_f", "f_raw"), "n_grad": ("_grad", "grad_raw"), "n_g": ("_g", "g_raw"),
+               "n_jac": ("_jac", "jac_raw"), "n_hess": ("_hess", "hess_lag_raw")}
+
+
+def _tally_evaluations(nlp: NLP) -> dict[str, int]:
+    """An independent count of the solver's evaluations: every call into the compiled
+    functions is tallied at the function itself, and the uncounted ``*_raw`` evaluators (trace
+    rows, adapters' bookkeeping) take theirs back, so what remains is what the solver asked
+    for, counted without the Counters record."""
+    tally = dict.fromkeys(_EVALUATORS, 0)
+    for key, (fun, raw) in _EVALUATORS.items():
+        inner, bound = getattr(nlp, fun), getattr(nlp, raw)
+
+        def compiled(*a, _inner=inner, _k=key):
+            tally[_k] += 1
+            return _inner(*a)
+
+        def uncounted(*a, _bound=bound, _k=key, **kw):
+            tally[_k] -= 1
+            return _bound(*a, **kw)
+
+        setattr(nlp, fun, compiled)
+        setattr(nlp, raw, uncounted)
+    return tally
+
+
 @pytest.mark.parametrize("name", ADAPTERS)
 def test_counters_plausible(name: str) -> None:
-    nlp, res = _solve(name, "hs071")
+    nlp = build_problem("hs071")
+    tally = _tally_evaluations(nlp)
+    _, res = _solve(name, nlp)
     c = res.counters
     assert set(c) == {"n_f", "n_grad", "n_g", "n_jac", "n_hess", "eval_time"}
     assert 0.0 < c["eval_time"] < res.wall_time  # evaluations are part of the solve, not all of it
     assert c["n_f"] >= 1 and c["n_grad"] >= 1 and c["n_g"] >= 1 and c["n_jac"] >= 1
     if res.counting == "nlp-counters":
-        assert c == nlp.counters.as_dict()
+        # the stored counts are the evaluations the solver really made
+        assert {k: c[k] for k in _EVALUATORS} == tally
     else:
         assert name.startswith("casadi-") and res.counting == "plugin-stats"
-        # plugins never touch our counters
-        assert nlp.counters.as_dict() == {**{k: 0 for k in c}, "eval_time": 0.0}
+        # plugins evaluate their own CasADi functions, never ours
+        assert tally == dict.fromkeys(_EVALUATORS, 0)
         assert res.solver_specific["plugin_stats"]
     if name in ("ipopt", "casadi-ipopt", "casadi-sqpmethod", "casadi-uno", "casadi-fatrop",
                 "slsqp"):

@@ -39,6 +39,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from robobench.kkt import stationarity
 from robobench.nlp import NLP
 from robobench.solvers.base import OptionSpec, Result, Solver, Status
 from robobench.solvers.ipopt import (
@@ -175,13 +176,6 @@ class _Built:
 _CACHE: OrderedDict[tuple[str, int, str], _Built] = OrderedDict()
 
 
-def _stationarity(nlp: NLP, x: np.ndarray, lam_g: np.ndarray, lam_x: np.ndarray) -> float:
-    r = nlp.grad_raw(x) + lam_x
-    if nlp.m:
-        r = r + nlp.jac_raw(x).T @ lam_g
-    return float(np.max(np.abs(r), initial=0.0))
-
-
 def _vec(v: Any) -> np.ndarray:
     return np.array(v, dtype=float).reshape(-1)
 
@@ -260,7 +254,7 @@ class CasadiSolver(Solver):
                 continue
             out.append({"iteration": k + self.callback_first_iter, "f": nlp.f_raw(x),
                         "inf_pr": nlp.max_violation(x),
-                        "inf_du": _stationarity(nlp, x, s * lam_g, s * lam_x),
+                        "inf_du": stationarity(nlp, x, s * lam_g, s * lam_x),
                         "n_grad": math.nan, "time": t})
         return out
 

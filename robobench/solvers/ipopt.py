@@ -21,6 +21,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from robobench.kkt import stationarity_residual
 from robobench.nlp import NLP
 from robobench.solvers.base import OptionSpec, Result, Solver, Status, Tracer
 
@@ -115,9 +116,7 @@ def recover_fixed_multipliers(nlp: NLP, x: np.ndarray, lam_g: np.ndarray,
     fixed = (nlp.lbx == nlp.ubx) & (lam_x == 0.0)
     if not fixed.any():
         return lam_x, 0
-    r = nlp.grad_raw(x)
-    if nlp.m:
-        r = r + nlp.jac_raw(x).T @ lam_g
+    r = stationarity_residual(nlp, x, lam_g, None)
     out = lam_x.copy()
     out[fixed] = -r[fixed]
     return out, int(fixed.sum())
