@@ -62,7 +62,8 @@ def bench_verify(problems: tuple[str, ...], solver: str, repeat: int) -> None:
     """Time kkt.verify on real problems, with and without returned multipliers (medians)."""
     import os
 
-    from robobench.bench.verify_bench import DEFAULT_PROBLEMS, bench_verify as run
+    from robobench.bench.verify_bench import DEFAULT_PROBLEMS
+    from robobench.bench.verify_bench import bench_verify as run
 
     rows = run(problems or DEFAULT_PROBLEMS, solver, repeat)
     load = os.getloadavg()
