@@ -18,8 +18,9 @@ Measures (all max-norms)::
                    returned multipliers; when none are returned, or they fail, with
                    sign-constrained least-squares multipliers on the active set
                    (``stationarity_source`` says which were used)
-    complementarity  max over inequality rows and bounds of |lam_i| * distance to the bound the
-                   sign of lam_i points at (|lam_i| when that bound is infinite: a wrong sign)
+    complementarity  max over inequality rows and bounds of |lam_i| * slack to the bound the
+                   sign of lam_i points at (zero beyond it: that is primal infeasibility;
+                   |lam_i| when that bound is infinite: a wrong sign)
 
 The rule (:class:`Tolerances`, defaults in brackets). A point is *verified* when all hold:
 
@@ -41,8 +42,10 @@ the primal test on rows whose bound exceeds 100 in magnitude; they become the bi
 whenever a study loosens the scaled tolerances.
 
 The least-squares fallback (:func:`lsq_multipliers`) is sparse: one sparse LU of a regularised
-augmented system per round of a bounded active-set loop on the multipliers' signs, so that it
-costs seconds, not minutes, at n = 10 000 (``robobench bench-verify`` measures it).
+augmented system per round of a bounded primal-dual active-set loop on the multipliers' signs;
+when those multipliers fail, an exact sign-constrained fit (dense BVLS on small problems,
+sparse TRF + LSMR on large ones) is tried before the point is rejected. ``robobench
+bench-verify`` measures both.
 """
 
 from __future__ import annotations
@@ -52,6 +55,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
+from scipy.optimize import lsq_linear
 
 from robobench.nlp import NLP
 
@@ -149,10 +153,14 @@ def _violation(v: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarra
 
 
 def _comp(lam: np.ndarray, v: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """|lam| times the distance to the bound its sign selects (|lam| if that bound is infinite)."""
+    """|lam| times the slack to the bound its sign selects (|lam| if that bound is infinite).
+
+    The slack is the distance on the feasible side, zero beyond the bound (as Ipopt's slacks):
+    a bound violated by 1e-8 is primal infeasibility, measured by inf_pr, not complementarity
+    times whatever multiplier the bound carries."""
     eq = lo == hi
-    d_up = np.where(np.isfinite(hi), np.abs(hi - v), np.inf)
-    d_lo = np.where(np.isfinite(lo), np.abs(v - lo), np.inf)
+    d_up = np.where(np.isfinite(hi), np.maximum(0.0, hi - v), np.inf)
+    d_lo = np.where(np.isfinite(lo), np.maximum(0.0, v - lo), np.inf)
     dist = np.where(lam > 0, d_up, d_lo)
     finite = np.isfinite(dist)
     out = np.abs(lam) * np.where(finite, dist, 1.0)
@@ -167,12 +175,15 @@ def active_sets(v: np.ndarray, lo: np.ndarray, hi: np.ndarray, tol: float
     return at_lo, at_hi
 
 
-#: rounds of the sign active-set loop of :func:`lsq_multipliers` (each one sparse LU)
-LSQ_MAX_ROUNDS = 30
-
-
 #: proximal refinement steps of :func:`_regularised_lsq` (each one solve with the same LU)
 LSQ_REFINE_STEPS = 5
+#: rounds of the primal-dual active-set loop of :func:`_sign_lsq` (each one sparse LU)
+LSQ_MAX_ROUNDS = 30
+#: the exact method is dense BVLS up to this many active constraints and entries, else sparse
+#: TRF + LSMR with at most LSQ_EXACT_MAX_ITER iterations
+LSQ_DENSE_MAX_COLS = 300
+LSQ_DENSE_MAX = 1_000_000
+LSQ_EXACT_MAX_ITER = 500
 
 
 def _regularised_lsq(A: sp.csc_matrix, b: np.ndarray, delta: float) -> np.ndarray:
@@ -196,17 +207,68 @@ def _regularised_lsq(A: sp.csc_matrix, b: np.ndarray, delta: float) -> np.ndarra
     return y
 
 
+def _sign_lsq(A: sp.csc_matrix, b: np.ndarray, sign: np.ndarray) -> np.ndarray:
+    """argmin ||b + A y|| subject to sign_i y_i >= 0 (sign_i = 0: y_i free).
+
+    The primal-dual active-set method (Hintermüller, Ito & Kunisch 2002, a semismooth Newton
+    method): with mu = sign * A'(A y + b), a constrained y_i held at 0 is released when
+    mu_i <= 0, a released one is held at 0 when it takes the wrong sign; each round solves the
+    least-squares problem of the released columns (one sparse LU). It stops when the active
+    set repeats or after LSQ_MAX_ROUNDS, returning the best sign-feasible iterate.
+    """
+    k = A.shape[1]
+    col_scale = max(1.0, float(abs(A).max())) if A.nnz else 1.0
+    delta = 1e-12 * col_scale**2
+    held = np.zeros(k, bool)
+    best, best_res = np.zeros(k), float(np.linalg.norm(b))
+    seen: set[bytes] = set()
+    for _ in range(LSQ_MAX_ROUNDS):
+        y = np.zeros(k)
+        free = np.flatnonzero(~held)
+        if free.size:
+            y[free] = _regularised_lsq(A[:, free], b, delta)
+        z = sign * y
+        y_ok = np.where(z < 0, 0.0, y)  # the iterate projected onto the signs
+        res = float(np.linalg.norm(A @ y_ok + b))
+        if res < best_res:
+            best, best_res = y_ok, res
+        mu = sign * (A.T @ (A @ y + b))
+        new_held = (sign != 0) & np.where(held, mu > 0, z < 0)
+        key = new_held.tobytes()
+        if (new_held == held).all() or key in seen:
+            break
+        seen.add(key)
+        held = new_held
+    return best
+
+
+def _exact_sign_lsq(A: sp.csc_matrix, b: np.ndarray, sign: np.ndarray) -> np.ndarray:
+    """The sign-constrained least squares by an exact method: dense BVLS for small problems
+    (LSQ_DENSE_MAX_COLS, LSQ_DENSE_MAX), else scipy's sparse trust-region reflective with
+    LSMR, bounded by LSQ_EXACT_MAX_ITER iterations."""
+    lower = np.where(sign > 0, 0.0, -np.inf)
+    upper = np.where(sign < 0, 0.0, np.inf)
+    n, k = A.shape
+    if k <= LSQ_DENSE_MAX_COLS and n * k <= LSQ_DENSE_MAX:
+        return lsq_linear(A.toarray(), -b, bounds=(lower, upper), method="bvls", tol=1e-14,
+                          max_iter=2000).x
+    return lsq_linear(A.tocsr(), -b, bounds=(lower, upper), method="trf", lsq_solver="lsmr",
+                      tol=1e-12, max_iter=LSQ_EXACT_MAX_ITER).x
+
+
 def lsq_multipliers(nlp: NLP, x: np.ndarray, gx: np.ndarray, grad: np.ndarray,
-                    J: sp.csr_matrix, tol: Tolerances = DEFAULT_TOLERANCES
-                    ) -> tuple[np.ndarray, np.ndarray]:
+                    J: sp.csr_matrix, tol: Tolerances = DEFAULT_TOLERANCES,
+                    exact: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """Sign-constrained least-squares multipliers on the active set.
 
     Seeks min ||grad + J_A' lam_A + lam_xA|| with lam >= 0 for active upper bounds, <= 0 for
-    active lower bounds, free for equalities; inactive constraints get zero multipliers. An
-    active-set loop on the signs (Lawson-Hanson's, dropping every wrong-signed multiplier of a
-    round at once and bounded by LSQ_MAX_ROUNDS) solves a sparse regularised least-squares
-    problem per round; whatever it returns is then measured like any other multipliers, so a
-    loop that stops early can only make a true KKT point fail, never a wrong one pass.
+    active lower bounds, free for equalities; inactive constraints get zero multipliers. A
+    bounded primal-dual active-set loop (:func:`_sign_lsq`) solves a sparse regularised
+    least-squares problem per round: fast, but not exact when the active constraints are
+    dependent (MPCCs); ``exact=True`` uses :func:`_exact_sign_lsq` instead (kkt.verify does
+    when the fast multipliers fail). Whatever comes out is then measured like any other
+    multipliers, so a method that stops early can only make a true KKT point fail, never a
+    wrong one pass.
     """
     n, m = nlp.n, nlp.m
     glo, ghi = active_sets(gx, nlp.lbg, nlp.ubg, tol.active)
@@ -225,22 +287,8 @@ def lsq_multipliers(nlp: NLP, x: np.ndarray, gx: np.ndarray, grad: np.ndarray,
         return lam_g, lam_x
     E = sp.csr_matrix((np.ones(xrow.size), (xrow, np.arange(xrow.size))), shape=(n, xrow.size))
     A = sp.hstack([J[grow].T, E]).tocsc()
-    # regularisation: small against the columns' scale, so the bias in the residual is far
-    # below the tolerances while a rank-deficient A still factors
-    col_scale = max(1.0, float(abs(A).max())) if A.nnz else 1.0
-    delta = 1e-12 * col_scale**2
-    free = np.ones(k, bool)
-    y = np.zeros(k)
-    for _ in range(LSQ_MAX_ROUNDS):
-        cols = np.flatnonzero(free)
-        if cols.size == 0:
-            break
-        y = np.zeros(k)
-        y[cols] = _regularised_lsq(A[:, cols], grad, delta)
-        wrong = (y < lower) | (y > upper)
-        if not wrong.any():
-            break
-        free &= ~wrong
+    sign = (lower == 0).astype(float) - (upper == 0)
+    y = (_exact_sign_lsq if exact else _sign_lsq)(A, grad, sign)
     y = np.clip(y, lower, upper)
     lam_g[grow] = y[: grow.size]
     lam_x[xrow] = y[grow.size:]
@@ -335,8 +383,10 @@ def verify(nlp: NLP, x: np.ndarray | None, lam_g: np.ndarray | None = None,
         meas = _dual_measures(nlp, x, gx, grad, J, *returned, tol)
         stat_ret = meas.stat
         candidates.append(("returned", *returned, meas))
-    if not (candidates and candidates[0][3].passes(tol)):
-        lg, lx = lsq_multipliers(nlp, x, gx, grad, J, tol)
+    for exact in (False, True):  # the fast sparse fit, then (if it fails) the exact one
+        if any(c[3].passes(tol) for c in candidates):
+            break
+        lg, lx = lsq_multipliers(nlp, x, gx, grad, J, tol, exact)
         candidates.append(("lsq", lg, lx, _dual_measures(nlp, x, gx, grad, J, lg, lx, tol)))
     # prefer the candidate that passes (the solver's own first); else the least failing one
     source, lg, lx, d = min(candidates, key=lambda c: (not c[3].passes(tol),

@@ -12,7 +12,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from robobench.kkt import verify
+from robobench.kkt import DEFAULT_TOLERANCES, verify
 from robobench.nlp import NLP, finite_difference_check
 from robobench.problems.mpcc import contact_mode
 from robobench.problems.registry import build_problem, get_problem_spec, problem_names
@@ -98,7 +98,9 @@ def test_ipopt_reaches_f_best() -> None:
 
     Counts the problems that reach f_best (|f - f_best| <= 1e-3 max(1, |f_best|), complementarity
     residual <= 1e-3); at the time of writing 33/34 (scholtes:1e-8) and 29/34 (product-eq). Every
-    point IPOPT reports as solved on the relaxed problem must pass robobench's KKT check.
+    point IPOPT reports as solved on the relaxed problem must pass robobench's KKT check unless
+    its pairs are not complementary to kkt.Tolerances.mpcc (then that alone must fail it:
+    a Scholtes point with G*H = 1e-8 can have min(G, H) = 5e-5).
     """
     counts = {}
     for form in ("scholtes:1e-8", "product-eq"):
@@ -109,7 +111,9 @@ def test_ipopt_reaches_f_best() -> None:
             if _reached(nlp, x, f):
                 reached.append(name)
             if form.startswith("scholtes") and stats["return_status"] == "Solve_Succeeded":
-                assert verify(nlp, x, lam_g, lam_x).verified, name
+                v = verify(nlp, x, lam_g, lam_x)
+                assert v.verified or v.reason.startswith("MPCC residual"), (name, v.reason)
+                assert v.verified == (v.mpcc_residual <= DEFAULT_TOLERANCES.mpcc), name
         counts[form] = reached
         print(f"{form}: {len(reached)}/{len(NAMES)} reach f_best; missed:",
               sorted(set(NAMES) - set(reached)))
