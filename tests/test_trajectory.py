@@ -199,11 +199,18 @@ def test_two_walls_ipopt_makes_both_contacts(friction: str) -> None:
 @pytest.mark.parametrize("friction", ["none", "noslip"])
 def test_pick_place_ipopt_makes_both_contacts(friction: str) -> None:
     """product-eq is hard for Ipopt here (about 1300 iterations without friction: the study's
-    point); it still converges and verifies."""
+    point); without friction it converges and verifies. With no-slip friction Ipopt stops
+    "acceptable" at f = 0.863073 (AL reaches 0.863045) with multipliers up to 2.6e5 and a
+    stationarity residual of 1.2e-4: verified only while the scale could grow with the
+    multipliers (issue 10); under the capped scale and the 1e-4 absolute bound it is not."""
     nlp = build_problem(f"arm-pick-place:friction={friction}")
     x, lg, lx, st = ipopt(nlp)
     v = verify(nlp, x, lg, lx)
-    assert v.verified, v.reason
+    if friction == "noslip" and st["return_status"] == "Solved_To_Acceptable_Level":
+        assert not v.verified and v.reason.startswith("stationarity"), v.reason
+        assert v.inf_pr < 1e-6 and v.mpcc_residual < 1e-6  # feasible, just not stationary
+    else:
+        assert v.verified, v.reason
     check_contacts(nlp, x)
     tr = trajectory_from_solution(nlp, x)
     assert np.max(tr["ee_pos"][:, 2]) > d_table(nlp) + 0.05  # it lifts
