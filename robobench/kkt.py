@@ -10,6 +10,10 @@ Measures (all max-norms)::
     inf_pr         max violation of lbx <= x <= ubx and of lbg <= g(x) <= ubg over every row
                    except the complementarity transcription rows (G*H = 0, G*H <= eps, ...)
     inf_pr_scaled  each of those violations divided by max(1, |bound|)
+    mpcc_stationarity  on problems with pairs, how far the MPCC multipliers (mapped from the
+                   accepted NLP multipliers by the chain rule, kkt_mpcc.py) are from strong
+                   stationarity: a KKT point of a transcription that is no stationary point of
+                   the MPCC (a biactive pair with multipliers of the wrong sign) fails it
     mpcc_residual  max_k |min(G_k, H_k)| over the declared complementarity pairs: the
                    feasibility of the transcription rows is measured on the pairs themselves,
                    since G*H is quadratic in the distance to the complementarity set
@@ -28,6 +32,8 @@ The rule (:class:`Tolerances`, defaults in brackets). A point is *verified* when
     stat / s_d      <= dual [1e-6]        and  stat            <= dual_abs [1e-4]
     comp / s_c      <= complementarity [1e-6]  and  comp       <= complementarity_abs [1e-4]
     mpcc_residual   <= mpcc [1e-6]        (problems with complementarity pairs only)
+    strong stationarity of the MPCC: its multipliers' signs at biactive pairs by the two
+    stationarity tests, their complementarity by the two complementarity tests (pairs only)
 
     s_d = min(scale_max, max(1, ||grad f||_inf, ||(lam_g, lam_x)||_1 / (scale_max (n + m))))
     s_c = min(scale_max, max(1, ||(lam_g, lam_x)||_inf)),        scale_max = 100
@@ -104,6 +110,8 @@ class Verification:
     lam_x: np.ndarray | None
     #: stationarity with the solver's own multipliers (nan if none were returned)
     stationarity_returned: float = float("nan")
+    #: residual of the MPCC's strong stationarity (kkt_mpcc.py; nan without pairs)
+    mpcc_stationarity: float = float("nan")
     #: second-order test (robobench/second_order.py): pass, fail, degenerate or skipped
     second_order: str = "skipped"
     second_order_min_eig: float = float("nan")
@@ -119,6 +127,7 @@ class Verification:
                 "complementarity": self.complementarity,
                 "complementarity_scaled": self.complementarity_scaled,
                 "mpcc_residual": self.mpcc_residual,
+                "mpcc_stationarity": self.mpcc_stationarity,
                 "second_order": self.second_order,
                 "second_order_min_eig": self.second_order_min_eig,
                 "second_order_reason": self.second_order_reason}
@@ -404,10 +413,21 @@ def verify(nlp: NLP, x: np.ndarray | None, lam_g: np.ndarray | None = None,
         reasons.append(f"complementarity {d.comp_s:.2e} > {tol.complementarity:g}")
     if d.comp > tol.complementarity_abs:
         reasons.append(f"absolute complementarity {d.comp:.2e} > {tol.complementarity_abs:g}")
+    s_stat = float("nan")
     if nlp.meta.n_comp and not mpcc <= tol.mpcc:
         reasons.append(f"MPCC residual {mpcc:.2e} > {tol.mpcc:g}")
+    elif nlp.meta.n_comp:
+        from robobench.kkt_mpcc import strong_stationarity
+
+        ss = strong_stationarity(nlp, x, lg, lx, max(tol.mpcc, tol.active), tol.scale_max)
+        s_stat = ss.worst
+        if not (ss.sign_scaled <= tol.dual and ss.sign <= tol.dual_abs
+                and ss.comp_scaled <= tol.complementarity
+                and ss.comp <= tol.complementarity_abs):
+            reasons.append(f"not strongly stationary for the MPCC (wrong-signed biactive "
+                           f"multiplier {ss.sign:.2e}, complementarity {ss.comp:.2e})")
     out = Verification(not reasons, "; ".join(reasons) or "ok", inf_pr, inf_pr_s, d.stat,
-                       d.stat_s, source, d.comp, d.comp_s, mpcc, fx, lg, lx, stat_ret)
+                       d.stat_s, source, d.comp, d.comp_s, mpcc, fx, lg, lx, stat_ret, s_stat)
     if not out.verified:
         out.second_order_reason = "not first-order verified"
     elif second_order:

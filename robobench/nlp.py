@@ -255,13 +255,20 @@ class NLP:
             raise ValueError("comp_G and comp_H must have the same length")
         n_comp = G.numel()
         self.comp_row_start = m0
+        #: where each pair's side went: (side 0 = G / 1 = H, k, j) for a side that is the plain
+        #: variable x_j (its bound 0 is that side's >= 0), and the rows comp_row_start, ... in
+        #: order for the others, as (side, k)
+        self.comp_plain: list[tuple[int, int, int]] = []
+        self.comp_side_rows: list[tuple[int, int]] = []
         if n_comp:
-            for side in (G, H):
+            for s_i, side in enumerate((G, H)):
                 for k in range(n_comp):
                     j = _plain_variable_index(side[k], x)
                     if j is not None:
                         lbx[j] = max(lbx[j], 0.0)
+                        self.comp_plain.append((s_i, k, j))
                     else:
+                        self.comp_side_rows.append((s_i, k))
                         rows.append(side[k])
                         lbg.append(0.0)
                         ubg.append(INF)
@@ -321,6 +328,10 @@ class NLP:
         self.jac_rows, self.jac_cols = _triplets(jac_fun.sparsity_out(0))
         self.hess_rows, self.hess_cols = _triplets(hess_fun.sparsity_out(0))
         self._comp = _Buffered(ca.Function("comp", [x, pfull], [G, H]))
+        # the pairs' Jacobians, for the MPCC's own stationarity test (kkt_mpcc.py)
+        comp_jac = ca.Function("comp_jac", [x, pfull], [ca.jacobian(G, x), ca.jacobian(H, x)])
+        self._comp_jac = _Buffered(comp_jac)
+        self._comp_jac_pattern = [_triplets(comp_jac.sparsity_out(i)) for i in range(2)]
 
         # symbolic pieces kept for CasADi-based solver plugins (they differentiate themselves)
         self.sym_x, self.sym_p, self.sym_f, self.sym_g = x, pfull, f, gfull
@@ -439,6 +450,12 @@ class NLP:
         """The declared complementarity pair values (G(x), H(x)); never counted."""
         G, H = self._comp(x, self.p)
         return G.copy(), H.copy()
+
+    def comp_jacobians(self, x: np.ndarray) -> tuple[sp.csr_matrix, sp.csr_matrix]:
+        """Jacobians of the pair sides G(x) and H(x) (n_comp x n, sparse); never counted."""
+        vals = self._comp_jac(x, self.p)
+        return tuple(sp.csr_matrix((v.copy(), rc), shape=(self.meta.n_comp, self.n))
+                     for v, rc in zip(vals, self._comp_jac_pattern, strict=True))
 
     def comp_residual(self, x: np.ndarray) -> float:
         """max_k |min(G_k, H_k)|, 0 for problems without complementarity."""

@@ -222,3 +222,18 @@ def test_least_squares_multipliers_recover_a_real_solution():
     v = verify(nlp, res.x)
     assert v.verified and v.stationarity_source == "lsq", v.reason
     assert np.max(np.abs(v.lam_g - res.lam_g)) < 1e-4 * max(1.0, np.max(np.abs(res.lam_g)))
+
+
+def test_kkt_point_of_a_transcription_that_is_no_mpcc_stationary_point_is_rejected():
+    """The smoothed Fischer-Burmeister row of mpcc-toy has gradient (1, 1) at (0, 0), so (0, 0)
+    (f = 2, f* = 1) is a KKT point of that NLP; it is no strongly stationary point of the MPCC
+    (both sides would need positive multipliers). Solvers do stop there: al, ipopt and alpaqa
+    did in the mpcc-quick study."""
+    nlp = build_problem("mpcc-toy", "fischer-burmeister")
+    x = np.zeros(2)
+    assert np.max(np.abs(nlp.g_raw(x))) < 1e-7  # feasible for the transcription
+    v = verify(nlp, x)
+    assert not v.verified and "strongly stationary" in v.reason
+    assert v.stationarity < 1e-12 and v.mpcc_residual == 0.0  # a KKT point of the NLP
+    good = verify(nlp, np.array([1.0, 0.0]))
+    assert good.verified and good.mpcc_stationarity < 1e-9, good.reason

@@ -270,7 +270,8 @@ def test_solved_means_verified_and_second_order_not_failing():
 
     def ver(ok, so):
         nan = float("nan")
-        return Verification(ok, "", 0, 0, 0, 0, "returned", 0, 0, 0, 1.0, None, None, nan, so)
+        return Verification(ok, "", 0, 0, 0, 0, "returned", 0, 0, 0, 1.0, None, None, nan,
+                            second_order=so)
 
     assert solved_flag(ver(True, "pass")) and solved_flag(ver(True, "degenerate"))
     assert solved_flag(ver(True, "skipped"))
