@@ -202,8 +202,21 @@ def test_the_wall_clock_limit_covers_problem_construction(tmp_path, temporary_pr
     t = time.perf_counter()
     (row,) = execute_plan([spec("test-good", 0, problem="test-slow-build", timeout=1.0)],
                           Store(tmp_path))
-    assert time.perf_counter() - t < 10
-    assert row["status"] == "time_limit" and "construction" in row["message"], row["message"]
+    assert time.perf_counter() - t < 25  # not the builder's 30 s
+    assert "construction exceeded the wall-clock limit of 1 s" in row["message"], row["message"]
+    assert row["status"] == "time_limit" and row["family"] == "classic"
+
+
+def test_the_wall_clock_limit_interrupts_a_real_casadi_build(tmp_path):
+    """The limit reaches into CasADi-heavy construction code (whose wrappers catch Exception:
+    the timeout is a BaseException) and the row keeps the problem's family."""
+    (row,) = execute_plan([spec("ipopt", 0, problem="cartpole-swingup:N=400", timeout=0.5)],
+                          Store(tmp_path))
+    # interrupted ("exceeded"), not measured after the fact ("took ... s, over the limit")
+    assert row["status"] == "time_limit", row["message"]
+    assert "construction exceeded the wall-clock limit of 0.5 s" in row["message"]
+    assert row["wall_time"] < 5.0  # the build alone takes several seconds
+    assert row["family"] == "traj"
 
 
 def test_memory_cap_covers_problem_construction(tmp_path, temporary_problem):

@@ -5,9 +5,9 @@ CasADi functions (bench/executor.py). A build is part of what a run costs: a col
 problem of N = 2 000 takes half a minute to differentiate, so a ``--timeout 5`` that started
 counting only after the build would be no limit. Each build therefore runs under
 
-- the largest wall-clock limit among the runs on it, by SIGALRM (Python code is interrupted
-  between CasADi calls; one call, e.g. one ``hessian``, finishes first: seconds at most on the
-  problems measured), and
+- the largest wall-clock limit among the runs on it, by SIGALRM, repeated until it gets through
+  (Python code is interrupted between CasADi calls; one call, e.g. one ``hessian``, finishes
+  first: seconds at most on the problems measured), and
 - the memory cap, by lowering the driver's RLIMIT_AS soft limit to the runs' cap for the
   duration of the build (and restoring it), so ``--memory`` means the same in construction as
   in the solve.
@@ -31,15 +31,23 @@ from robobench.bench.spec import transcription
 from robobench.errors import BadInput
 from robobench.problems import build_problem
 
+#: seconds between repeated alarms once a build is over its limit
+ALARM_REPEAT = 0.05
 
-class ConstructionTimeout(Exception):
-    """Raised (by SIGALRM) in the driver when a build exceeds its wall-clock limit."""
+
+class ConstructionTimeout(BaseException):
+    """Raised (by SIGALRM) in the driver when a build exceeds its wall-clock limit.
+
+    A BaseException, like KeyboardInterrupt, and raised again every ALARM_REPEAT seconds until
+    it gets through: CasADi's Python wrappers catch exceptions (a bare ``except:`` in
+    DM_from_array, called for every numpy operand), and a timeout they swallowed let a 5 s
+    limit become a 108 s build."""
 
 
 @dataclass
 class Built:
     seconds: float
-    #: the problem's metadata for the rows (None when the build failed)
+    #: the problem's metadata for the rows (only the family when the build failed)
     meta: dict[str, Any] | None = None
     #: (status, reason) when the build failed
     failure: tuple[str, str] | None = None
@@ -50,13 +58,17 @@ def construction_limits(seconds: float, memory_mb: int) -> Iterator[None]:
     """Wall-clock (SIGALRM, main thread only) and address-space limits for the block."""
     use_alarm = threading.current_thread() is threading.main_thread() and seconds > 0
     old_handler = None
+    armed = [True]
     if use_alarm:
         def on_alarm(signum: int, frame: Any) -> None:
-            raise ConstructionTimeout(f"problem construction exceeded the wall-clock limit of "
-                                      f"{seconds:g} s")
+            if armed[0]:
+                raise ConstructionTimeout(f"problem construction exceeded the wall-clock "
+                                          f"limit of {seconds:g} s")
 
         old_handler = signal.signal(signal.SIGALRM, on_alarm)
-        signal.setitimer(signal.ITIMER_REAL, seconds)
+        # the alarm repeats until the timeout gets through: CasADi's wrappers have bare
+        # `except:` clauses (DM_from_array) that swallow one raised inside them
+        signal.setitimer(signal.ITIMER_REAL, seconds, ALARM_REPEAT)
     soft, hard = resource.getrlimit(resource.RLIMIT_AS)
     lowered = False
     if memory_mb > 0:
@@ -71,11 +83,19 @@ def construction_limits(seconds: float, memory_mb: int) -> Iterator[None]:
     try:
         yield
     finally:
+        armed[0] = False
         if lowered:
             resource.setrlimit(resource.RLIMIT_AS, (soft, hard))
         if use_alarm:
             signal.setitimer(signal.ITIMER_REAL, 0)
             signal.signal(signal.SIGALRM, old_handler)
+
+
+def _family(problem: str) -> dict[str, Any]:
+    """What is known of a problem that could not be built: its registry family."""
+    from robobench.problems import parse_problem_id
+
+    return {"family": parse_problem_id(problem)[0].family}
 
 
 def build_one(problem: str, formulation: str, seconds: float, memory_mb: int) -> Built:
@@ -86,15 +106,15 @@ def build_one(problem: str, formulation: str, seconds: float, memory_mb: int) ->
         with construction_limits(seconds, memory_mb):
             nlp = build_problem(problem, transcription(formulation))
     except ConstructionTimeout as exc:
-        return Built(time.perf_counter() - t0, failure=("time_limit", str(exc)))
+        return Built(time.perf_counter() - t0, _family(problem), ("time_limit", str(exc)))
     except MemoryError:
-        return Built(time.perf_counter() - t0, failure=(
+        return Built(time.perf_counter() - t0, _family(problem), (
             "error", f"MemoryError: problem construction exceeded the memory cap "
             f"({memory_mb} MB)"))
     except BadInput:
         raise
     except Exception as exc:  # a problem that cannot be built costs its runs, not the study
-        return Built(time.perf_counter() - t0, failure=(
+        return Built(time.perf_counter() - t0, _family(problem), (
             "error", f"problem construction failed: {type(exc).__name__}: {exc}"[:2000]))
     return Built(time.perf_counter() - t0, meta_fields(nlp))
 
