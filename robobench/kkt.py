@@ -10,10 +10,9 @@ Measures (all max-norms)::
     inf_pr         max violation of lbx <= x <= ubx and of lbg <= g(x) <= ubg over every row
                    except the complementarity transcription rows (G*H = 0, G*H <= eps, ...)
     inf_pr_scaled  each of those violations divided by max(1, |bound|)
-    mpcc_stationarity  on problems with pairs, how far the MPCC multipliers (mapped from the
-                   accepted NLP multipliers by the chain rule, kkt_mpcc.py) are from strong
-                   stationarity: a KKT point of a transcription that is no stationary point of
-                   the MPCC (a biactive pair with multipliers of the wrong sign) fails it
+    mpcc_stationarity  on problems with pairs: strong, M, not or undecided (kkt_mpcc.py): a KKT
+                   point of a transcription that is not M-stationary for the MPCC (a biactive
+                   pair with multipliers of the wrong signs) fails
     mpcc_residual  max_k |min(G_k, H_k)| over the declared complementarity pairs: the
                    feasibility of the transcription rows is measured on the pairs themselves,
                    since G*H is quadratic in the distance to the complementarity set
@@ -32,8 +31,7 @@ The rule (:class:`Tolerances`, defaults in brackets). A point is *verified* when
     stat / s_d      <= dual [1e-6]        and  stat            <= dual_abs [1e-4]
     comp / s_c      <= complementarity [1e-6]  and  comp       <= complementarity_abs [1e-4]
     mpcc_residual   <= mpcc [1e-6]        (problems with complementarity pairs only)
-    strong stationarity of the MPCC: its multipliers' signs at biactive pairs by the two
-    stationarity tests, their complementarity by the two complementarity tests (pairs only)
+    M-stationarity of the MPCC (kkt_mpcc.py; pairs only; `undecided` above 6 biactive pairs)
 
     s_d = min(scale_max, max(1, ||grad f||_inf, ||(lam_g, lam_x)||_1 / (scale_max (n + m))))
     s_c = min(scale_max, max(1, ||(lam_g, lam_x)||_inf)),        scale_max = 100
@@ -365,6 +363,29 @@ def _returned_multipliers(nlp: NLP, lam_g: np.ndarray | None, lam_x: np.ndarray 
     return lg, lx
 
 
+def _mpcc_stationarity(nlp: NLP, x: np.ndarray, gx: np.ndarray, grad: np.ndarray,
+                       J: sp.csr_matrix, lam_g: np.ndarray, lam_x: np.ndarray,
+                       tol: Tolerances, reasons: list[str]) -> str:
+    """strong, M, not or undecided (kkt_mpcc.py); appends the reason when not."""
+    from robobench.kkt_mpcc import M_SEARCH_MAX_BIACTIVE, m_stationary, strong_stationarity
+
+    t = max(tol.mpcc, tol.active)
+    ss = strong_stationarity(nlp, x, lam_g, lam_x, t, tol.scale_max)
+    if (ss.sign_scaled <= tol.dual and ss.sign <= tol.dual_abs
+            and ss.comp_scaled <= tol.complementarity and ss.comp <= tol.complementarity_abs):
+        return "strong"
+    G, H = nlp.comp_values(x)
+    biactive = int(np.sum((G <= t) & (H <= t)))
+    if biactive > M_SEARCH_MAX_BIACTIVE:
+        return "undecided"
+    ok, r = m_stationary(nlp, x, gx, grad, J, tol)
+    if ok:
+        return "M"
+    reasons.append(f"not M-stationary for the MPCC (best residual {r:.2e} over the "
+                   f"{3 ** biactive} cases of {biactive} biactive pair(s))")
+    return "not"
+
+
 def verify(nlp: NLP, x: np.ndarray | None, lam_g: np.ndarray | None = None,
            lam_x: np.ndarray | None = None, tol: Tolerances = DEFAULT_TOLERANCES,
            second_order: bool = True) -> Verification:
@@ -413,21 +434,13 @@ def verify(nlp: NLP, x: np.ndarray | None, lam_g: np.ndarray | None = None,
         reasons.append(f"complementarity {d.comp_s:.2e} > {tol.complementarity:g}")
     if d.comp > tol.complementarity_abs:
         reasons.append(f"absolute complementarity {d.comp:.2e} > {tol.complementarity_abs:g}")
-    s_stat = float("nan")
+    s_kind = ""
     if nlp.meta.n_comp and not mpcc <= tol.mpcc:
         reasons.append(f"MPCC residual {mpcc:.2e} > {tol.mpcc:g}")
-    elif nlp.meta.n_comp:
-        from robobench.kkt_mpcc import strong_stationarity
-
-        ss = strong_stationarity(nlp, x, lg, lx, max(tol.mpcc, tol.active), tol.scale_max)
-        s_stat = ss.worst
-        if not (ss.sign_scaled <= tol.dual and ss.sign <= tol.dual_abs
-                and ss.comp_scaled <= tol.complementarity
-                and ss.comp <= tol.complementarity_abs):
-            reasons.append(f"not strongly stationary for the MPCC (wrong-signed biactive "
-                           f"multiplier {ss.sign:.2e}, complementarity {ss.comp:.2e})")
+    elif nlp.meta.n_comp and not reasons:  # asked only of a first-order verified point
+        s_kind = _mpcc_stationarity(nlp, x, gx, grad, J, lg, lx, tol, reasons)
     out = Verification(not reasons, "; ".join(reasons) or "ok", inf_pr, inf_pr_s, d.stat,
-                       d.stat_s, source, d.comp, d.comp_s, mpcc, fx, lg, lx, stat_ret, s_stat)
+                       d.stat_s, source, d.comp, d.comp_s, mpcc, fx, lg, lx, stat_ret, s_kind)
     if not out.verified:
         out.second_order_reason = "not first-order verified"
     elif second_order:

@@ -2,37 +2,41 @@
 
 A KKT point of a transcribed NLP need not be a stationary point of the MPCC: the smoothed
 Fischer-Burmeister row of mpcc-toy has gradient (1, 1) at the biactive point (0, 0), so (0, 0)
-(f = 2, while f* = 1) is a KKT point of that NLP, but no local minimum of the MPCC. The test
-asks for *strong stationarity* (Scheel & Scholtes 2000), the first-order condition of the MPCC
-that holds at its local minima under MPCC-LICQ:
+(f = 2, while f* = 1) is a KKT point of that NLP, but no local minimum of the MPCC. With the
+MPCC's own multipliers nu, xi on the sides G, H (robobench's sign convention: the multiplier of
+an active lower bound is <= 0),
 
-    grad f + J0' lam + lam_x + JG' nu + JH' xi = 0,
-    nu_k = 0 where G_k > 0,  xi_k = 0 where H_k > 0,  nu_k, xi_k <= 0 where G_k = H_k = 0
+    grad f + J0' lam + lam_x + JG' nu + JH' xi = 0,   nu_k = 0 where G_k > 0, xi_k = 0 where H_k > 0
 
-(robobench's sign convention: a multiplier of a lower bound that is active is <= 0).
+and at a biactive pair (G_k = H_k = 0)
 
-The MPCC multipliers come from the NLP multipliers kkt.verify accepted, by the chain rule: a
-transcription row c(G_k, H_k) (G*H, G*H - eps, (G + eps)(H + eps) - eps^2, the smoothed
-Fischer-Burmeister function) with multiplier lam contributes lam * dc/dG to nu_k and lam * dc/dH
-to xi_k; a side's own row or bound (G_k >= 0) contributes its multiplier (a bound of a plain
-variable side only where it is that 0 bound: a bound x_j >= 10 is the problem's own). The
-stationarity residual is then the NLP's, unchanged (the chain rule is exact), so what remains
-to check is the sign and complementarity of (nu, xi), with t = max(tol.mpcc, tol.active):
+    strong (S):  nu_k <= 0 and xi_k <= 0
+    M:           S, or nu_k xi_k = 0 (either side's multiplier free, the other zero)
 
-    sign         max over pairs with G_k, H_k <= t of max(0, nu_k, xi_k)   (a dual infeasibility:
-                 judged like stationarity, scaled by the capped s_c and absolutely)
-    complementarity  max over sides > t of |nu_k| G_k, |xi_k| H_k          (like complementarity)
+S-stationarity is what holds at a local minimum under MPCC-LICQ; M-stationarity holds at every
+local minimum under the much weaker MPCC-GCQ (Flegel & Kanzow 2005) -- ralph1 and scholtes4 have
+solutions that are M- but not S-stationary -- and a C-stationary point that is not M-stationary
+(the Fischer-Burmeister (0, 0) above: nu = xi = 2 > 0) is no local minimum. ``verified`` asks
+for M-stationarity:
 
-Under MPCC-LICQ (nu, xi) are unique, so a failure means the point is not strongly stationary; at
-a degenerate point another NLP multiplier could map to valid ones, and the test may reject a
-point that is strongly stationary: it never accepts one that is not.
+1. the accepted NLP multipliers, mapped to (nu, xi) by the chain rule (a transcription row
+   c(G_k, H_k) with multiplier lam contributes lam dc/dG and lam dc/dH; a side's own row or bound
+   its multiplier), so that the stationarity residual is the NLP's: if they are S-stationary, so
+   is the point (``strong``);
+2. otherwise, with at most M_SEARCH_MAX_BIACTIVE biactive pairs, a search over the three cases
+   of each (nu_k = 0, xi_k = 0, both <= 0): one sign-constrained least-squares fit each (dense
+   BVLS; kkt.py's machinery), the point is M-stationary if one fits (``M``), else ``not``;
+3. with more biactive pairs the question is left ``undecided`` (stated, not failed).
 """
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
+import scipy.sparse as sp
 
 from robobench.nlp import NLP, parse_formulation
 
@@ -94,3 +98,63 @@ def strong_stationarity(nlp: NLP, x: np.ndarray, lam_g: np.ndarray, lam_x: np.nd
                         initial=0.0))
     s_c = min(scale_max, max(1.0, float(np.max(np.abs(np.concatenate([nu, xi])), initial=0.0))))
     return MpccStationarity(sign, sign / s_c, comp, comp / s_c)
+
+
+#: the M-stationarity search (3**b fits) is done up to this many biactive pairs
+M_SEARCH_MAX_BIACTIVE = 6
+
+
+def m_stationary(nlp: NLP, x: np.ndarray, gx: np.ndarray, grad: np.ndarray, J: Any,
+                 tol: Any) -> tuple[bool, float]:
+    """(M-stationary?, best residual) by the search over the biactive cases (docstring, 2.)."""
+    from robobench.kkt import _comp, _exact_sign_lsq, active_sets
+
+    n = nlp.n
+    m0 = nlp.comp_row_start
+    lbg, ubg = nlp.lbg[:m0], nlp.ubg[:m0]
+    glo, ghi = active_sets(gx[:m0], lbg, ubg, tol.active)
+    eq = lbg == ubg
+    grow = np.flatnonzero(eq | glo | ghi)
+    xlo, xhi = active_sets(x, nlp.lbx, nlp.ubx, tol.active)
+    side_bound = np.zeros(n, bool)
+    for _side, _k, j in nlp.comp_plain:
+        side_bound[j] = nlp.lbx[j] == 0.0
+    xlo &= ~side_bound  # a side's own bound is that side's column below
+    xrow = np.flatnonzero(xlo | xhi)
+    G, H = nlp.comp_values(x)
+    JG, JH = nlp.comp_jacobians(x)
+    t = max(tol.mpcc, tol.active)
+    aG, aH = G <= t, H <= t
+    bi = np.flatnonzero(aG & aH)
+    kG, kH = np.flatnonzero(aG), np.flatnonzero(aH)
+    E = sp.csr_matrix((np.ones(xrow.size), (xrow, np.arange(xrow.size))), shape=(n, xrow.size))
+    A = sp.hstack([J[:m0][grow].T, E, JG[kG].T, JH[kH].T]).tocsc()
+    base = np.concatenate([np.where(eq[grow], 0.0, np.where(glo[grow], -1.0, 1.0)),
+                           np.where(xlo[xrow], -1.0, 1.0), np.zeros(kG.size), np.zeros(kH.size)])
+    col_G = grow.size + xrow.size + np.searchsorted(kG, bi)
+    col_H = grow.size + xrow.size + kG.size + np.searchsorted(kH, bi)
+    best = np.inf
+    for case in itertools.product(range(3), repeat=bi.size):
+        sign = base.copy()
+        keep = np.ones(A.shape[1], bool)
+        for c, cg, ch in zip(case, col_G, col_H, strict=True):
+            if c == 0:      # nu_k = 0, xi_k free
+                keep[cg] = False
+            elif c == 1:    # xi_k = 0, nu_k free
+                keep[ch] = False
+            else:           # both of the lower-bound sign
+                sign[cg] = sign[ch] = -1.0
+        cols = np.flatnonzero(keep)
+        y = np.zeros(A.shape[1])
+        if cols.size:
+            y[cols] = _exact_sign_lsq(A[:, cols], grad, sign[cols])
+            y[cols] = np.where(sign[cols] * y[cols] < 0, 0.0, y[cols])
+        r = float(np.max(np.abs(A @ y + grad), initial=0.0))
+        lam_g = np.zeros(m0)
+        lam_g[grow] = y[:grow.size]
+        comp = float(np.max(_comp(lam_g, gx[:m0], lbg, ubg), initial=0.0))
+        s_d = min(tol.scale_max, max(1.0, float(np.max(np.abs(grad), initial=0.0))))
+        if r / s_d <= tol.dual and r <= tol.dual_abs and comp <= tol.complementarity_abs:
+            return True, r
+        best = min(best, r)
+    return False, best

@@ -227,13 +227,22 @@ def test_least_squares_multipliers_recover_a_real_solution():
 def test_kkt_point_of_a_transcription_that_is_no_mpcc_stationary_point_is_rejected():
     """The smoothed Fischer-Burmeister row of mpcc-toy has gradient (1, 1) at (0, 0), so (0, 0)
     (f = 2, f* = 1) is a KKT point of that NLP; it is no strongly stationary point of the MPCC
-    (both sides would need positive multipliers). Solvers do stop there: al, ipopt and alpaqa
-    did in the mpcc-quick study."""
+    (nor M-stationary: both sides would need multipliers of the wrong sign). Solvers do stop
+    there: al, ipopt and alpaqa did in the mpcc-quick study."""
     nlp = build_problem("mpcc-toy", "fischer-burmeister")
     x = np.zeros(2)
     assert np.max(np.abs(nlp.g_raw(x))) < 1e-7  # feasible for the transcription
     v = verify(nlp, x)
-    assert not v.verified and "strongly stationary" in v.reason
+    assert not v.verified and "not M-stationary" in v.reason and v.mpcc_stationarity == "not"
     assert v.stationarity < 1e-12 and v.mpcc_residual == 0.0  # a KKT point of the NLP
     good = verify(nlp, np.array([1.0, 0.0]))
-    assert good.verified and good.mpcc_stationarity < 1e-9, good.reason
+    assert good.verified and good.mpcc_stationarity == "strong", good.reason
+
+
+def test_m_stationary_minimum_that_is_not_strongly_stationary_verifies():
+    """ralph1 (min 2x - y, x >= 0, 0 <= y ⟂ y - x >= 0): the solution (0, 0) is a global
+    minimum where MPCC-LICQ fails; it is M- but not S-stationary, and must verify. (It is a
+    KKT point of the Fischer-Burmeister transcription, whose row has gradient (-1, 2) there.)"""
+    nlp = build_problem("mpcc-ralph1", "fischer-burmeister")
+    v = verify(nlp, np.zeros(nlp.n))
+    assert v.verified and v.mpcc_stationarity == "M", v.reason

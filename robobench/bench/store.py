@@ -43,7 +43,7 @@ RUNS_SCHEMA = pa.schema([
     ("stationarity", pa.float64()), ("stationarity_scaled", pa.float64()),
     ("stationarity_source", pa.string()), ("stationarity_returned", pa.float64()),
     ("complementarity", pa.float64()), ("complementarity_scaled", pa.float64()),
-    ("mpcc_residual", pa.float64()), ("mpcc_stationarity", pa.float64()),
+    ("mpcc_residual", pa.float64()), ("mpcc_stationarity", pa.string()),
     ("second_order", pa.string()),
     ("second_order_min_eig", pa.float64()), ("second_order_reason", pa.string()),
     ("f", pa.float64()), ("f_best", pa.float64()),
