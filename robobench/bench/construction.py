@@ -30,6 +30,7 @@ from typing import Any
 from robobench.bench.spec import transcription
 from robobench.errors import BadInput
 from robobench.problems import build_problem
+from robobench.problems.registry import problem_digest
 
 #: seconds between repeated alarms once a build is over its limit
 ALARM_REPEAT = 0.05
@@ -91,6 +92,26 @@ def construction_limits(seconds: float, memory_mb: int) -> Iterator[None]:
             signal.signal(signal.SIGALRM, old_handler)
 
 
+#: seconds each problem id's definition took (built by plan() for its run keys, under the limit)
+DEFINITION_SECONDS: dict[str, float] = {}
+
+
+def define_within_limit(problem: str, seconds: float) -> str | None:
+    """Build the problem's definition (and its digest, part of every run key) under the
+    wall-clock limit: None when it fits, else why not. Planning needs the run keys before any
+    run starts, so this is the first construction a study does."""
+    t0 = time.perf_counter()
+    try:
+        with construction_limits(seconds, 0):
+            problem_digest(problem)
+    except ConstructionTimeout as exc:
+        return f"{exc} while building its definition (the run key needs it)"
+    except Exception:  # noqa: BLE001 - bad ids and broken builders are reported where they were
+        return None
+    DEFINITION_SECONDS[problem] = time.perf_counter() - t0
+    return None
+
+
 def _family(problem: str) -> dict[str, Any]:
     """What is known of a problem that could not be built: its registry family."""
     from robobench.problems import parse_problem_id
@@ -101,9 +122,10 @@ def _family(problem: str) -> dict[str, Any]:
 def build_one(problem: str, formulation: str, seconds: float, memory_mb: int) -> Built:
     from robobench.bench.worker import meta_fields
 
-    t0 = time.perf_counter()
+    # the definition, built while planning, is part of the construction and of its limit
+    t0 = time.perf_counter() - DEFINITION_SECONDS.get(problem, 0.0)
     try:
-        with construction_limits(seconds, memory_mb):
+        with construction_limits(max(1e-3, seconds - (time.perf_counter() - t0)), memory_mb):
             nlp = build_problem(problem, transcription(formulation))
     except ConstructionTimeout as exc:
         return Built(time.perf_counter() - t0, _family(problem), ("time_limit", str(exc)))

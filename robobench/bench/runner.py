@@ -34,15 +34,27 @@ class RunPlan:
     todo: list[RunSpec] = field(default_factory=list)
     skipped: list[RunSpec] = field(default_factory=list)
     unavailable: list[tuple[RunSpec, str]] = field(default_factory=list)
+    #: runs whose problem could not even be defined within their wall-clock limit: without
+    #: its definition a run has no key, so they are neither run nor stored (the CLI says so)
+    unbuilt: list[tuple[RunSpec, str]] = field(default_factory=list)
 
 
 def plan(specs: Iterable[RunSpec], store: Store, rerun: str = "none") -> RunPlan:
     """Decide what runs: stored runs are skipped unless ``rerun`` selects them."""
-    specs = _dedupe(specs)
+    from robobench.bench.construction import define_within_limit
+
+    specs = list(specs)
+    limits: dict[str, float] = {}
+    for s in specs:
+        limits[s.problem] = max(limits.get(s.problem, 0.0), s.timeout)
+    failed = {p: why for p, lim in sorted(limits.items())
+              if (why := define_within_limit(p, lim)) is not None}
+    unbuilt = [(s, failed[s.problem]) for s in specs if s.problem in failed]
+    specs = _dedupe(s for s in specs if s.problem not in failed)
     stored = store.read_status(s.key for s in specs)
     status = {k: v[0] for k, v in stored.items()}
     verified = {k: v[1] for k, v in stored.items()}
-    out = RunPlan()
+    out = RunPlan(unbuilt=unbuilt)
     availability = {name: get_solver(name).available() for name in {s.solver for s in specs}}
     for s in specs:
         k = s.key
@@ -95,8 +107,10 @@ def _job_or_row(spec: RunSpec, built: Built, warm: dict[str, Any] | None, charge
 def execute_plan(todo: list[RunSpec], store: Store, jobs: int = 1,
                  memory_mb: int = DEFAULT_MEMORY_MB,
                  on_done: Callable[[dict[str, Any]], None] | None = None,
-                 backend: str = "processes") -> list[dict[str, Any]]:
-    """Run the specs phase by phase; every finished run is stored before the next is read."""
+                 backend: str = "processes",
+                 on_start: Callable[[Job], None] | None = None) -> list[dict[str, Any]]:
+    """Run the specs phase by phase; every finished run is stored before the next is read.
+    ``on_start(job)`` is called as each run's worker starts (local backends only)."""
     store.ensure_writable()
     solvers = sorted({s.solver for s in todo})
     env = capture({s: get_solver(s).versions() for s in solvers
@@ -116,7 +130,7 @@ def execute_plan(todo: list[RunSpec], store: Store, jobs: int = 1,
 
             results = run_dask(batch, backend.partition(":")[2], memory_mb)
         else:
-            results = run_isolated(batch, jobs, memory_mb)
+            results = run_isolated(batch, jobs, memory_mb, on_start=on_start)
         unbuilt = [j for j in items if not isinstance(j, Job)]
         for payload in [*unbuilt, *results]:
             row = payload["row"]
