@@ -127,8 +127,10 @@ def build_one(problem: str, formulation: str, seconds: float, memory_mb: int) ->
     try:
         with construction_limits(max(1e-3, seconds - (time.perf_counter() - t0)), memory_mb):
             nlp = build_problem(problem, transcription(formulation))
-    except ConstructionTimeout as exc:
-        return Built(time.perf_counter() - t0, _family(problem), ("time_limit", str(exc)))
+    except ConstructionTimeout:
+        return Built(time.perf_counter() - t0, _family(problem), (
+            "time_limit", f"problem construction exceeded the wall-clock limit of {seconds:g} s"
+            f" ({DEFINITION_SECONDS.get(problem, 0.0):.3g} s of it building the definition)"))
     except MemoryError:
         return Built(time.perf_counter() - t0, _family(problem), (
             "error", f"MemoryError: problem construction exceeded the memory cap "
