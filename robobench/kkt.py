@@ -273,9 +273,9 @@ def lsq_multipliers(nlp: NLP, x: np.ndarray, gx: np.ndarray, grad: np.ndarray,
     bounded primal-dual active-set loop (:func:`_sign_lsq`) solves a sparse regularised
     least-squares problem per round: fast, but not exact when the active constraints are
     dependent (MPCCs); ``exact=True`` uses :func:`_exact_sign_lsq` instead (kkt.verify does
-    when the fast multipliers fail). Whatever comes out is then measured like any other
-    multipliers, so a method that stops early can only make a true KKT point fail, never a
-    wrong one pass.
+    when the fast multipliers fail), and so do small problems (dense BVLS is cheaper there).
+    Whatever comes out is then measured like any other multipliers, so a method that stops
+    early can only make a true KKT point fail, never a wrong one pass.
     """
     n, m = nlp.n, nlp.m
     glo, ghi = active_sets(gx, nlp.lbg, nlp.ubg, tol.active)
@@ -295,7 +295,9 @@ def lsq_multipliers(nlp: NLP, x: np.ndarray, gx: np.ndarray, grad: np.ndarray,
     E = sp.csr_matrix((np.ones(xrow.size), (xrow, np.arange(xrow.size))), shape=(n, xrow.size))
     A = sp.hstack([J[grow].T, E]).tocsc()
     sign = (lower == 0).astype(float) - (upper == 0)
-    y = (_exact_sign_lsq if exact else _sign_lsq)(A, grad, sign)
+    small = k <= LSQ_DENSE_MAX_COLS and n * k <= LSQ_DENSE_MAX
+    # small problems go straight to the exact dense method (cheaper than sparse set-up there)
+    y = (_exact_sign_lsq if exact or small else _sign_lsq)(A, grad, sign)
     y = np.clip(y, lower, upper)
     lam_g[grow] = y[: grow.size]
     lam_x[xrow] = y[grow.size:]
