@@ -212,11 +212,16 @@ def test_second_order_above_the_cap_is_skipped_with_a_reason():
     assert so.verdict == "skipped" and "size cap" in so.reason
 
 
-def test_least_squares_multipliers_recover_a_real_solution():
-    """Ipopt's solution of a collocation problem verifies with the sparse least-squares
-    multipliers alone, and they match Ipopt's own."""
+@pytest.mark.parametrize("path", ["dense", "sparse"])
+def test_least_squares_multipliers_recover_a_real_solution(path, monkeypatch):
+    """Ipopt's solution of a collocation problem verifies with least-squares multipliers alone
+    (dense BVLS, or the sparse primal-dual active-set fit of large problems), and they match
+    Ipopt's own."""
+    import robobench.kkt as kkt
     from robobench.solvers import get_solver
 
+    if path == "sparse":
+        monkeypatch.setattr(kkt, "LSQ_DENSE_MAX_COLS", 0)
     nlp = build_problem("cartpole-swingup:N=25")
     res = get_solver("ipopt")().solve(nlp, nlp.x0, None, None, {})
     v = verify(nlp, res.x)
