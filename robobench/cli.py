@@ -102,7 +102,7 @@ def _execute(specs: list[Any], out: str, jobs: int, rerun: str, dask: str | None
         store.ensure_writable()
     except OSError as exc:
         raise CliError(f"cannot write results to {out!r}: {exc.strerror or exc}") from None
-    p = plan(specs, store, rerun)
+    p = plan(specs, store, rerun, memory_mb=memory)
     for prob in dict.fromkeys(s.problem for s, _ in p.unbuilt):
         n = sum(1 for s, _ in p.unbuilt if s.problem == prob)
         why = next(w for s, w in p.unbuilt if s.problem == prob)

@@ -189,7 +189,9 @@ def temporary_problem():
 
 
 def test_the_wall_clock_limit_covers_problem_construction(tmp_path, temporary_problem):
-    """A problem whose construction takes 30 s under a 1 s limit costs about 1 s, not 30."""
+    """A problem whose definition takes 30 s under a 1 s limit costs about 1 s, not 30: the
+    run has no key without its problem (the key hashes the definition), so it is reported
+    and not run."""
     import time
 
     from robobench.problems.classic import rosenbrock_box
@@ -199,24 +201,32 @@ def test_the_wall_clock_limit_covers_problem_construction(tmp_path, temporary_pr
         return rosenbrock_box()
 
     temporary_problem("test-slow-build", slow)
+    s = spec("test-good", 0, problem="test-slow-build", timeout=1.0)
     t = time.perf_counter()
-    (row,) = execute_plan([spec("test-good", 0, problem="test-slow-build", timeout=1.0)],
-                          Store(tmp_path))
+    p = plan([s], Store(tmp_path))
     assert time.perf_counter() - t < 25  # not the builder's 30 s
-    assert "construction exceeded the wall-clock limit of 1 s" in row["message"], row["message"]
-    assert row["status"] == "time_limit" and row["family"] == "classic"
+    assert not p.todo and [x for x, _ in p.unbuilt] == [s]
+    assert "construction exceeded the wall-clock limit of 1 s" in p.unbuilt[0][1]
+    t = time.perf_counter()
+    assert execute_plan([s], Store(tmp_path)) == []  # a direct caller: told, not stuck
+    assert time.perf_counter() - t < 25
 
 
-def test_the_wall_clock_limit_interrupts_a_real_casadi_build(tmp_path):
-    """The limit reaches into CasADi-heavy construction code (whose wrappers catch Exception:
-    the timeout is a BaseException) and the row keeps the problem's family."""
-    (row,) = execute_plan([spec("ipopt", 0, problem="cartpole-swingup:N=400", timeout=0.5)],
-                          Store(tmp_path))
-    # interrupted ("exceeded"), not measured after the fact ("took ... s, over the limit")
-    assert row["status"] == "time_limit", row["message"]
-    assert "construction exceeded the wall-clock limit of 0.5 s" in row["message"]
-    assert row["wall_time"] < 5.0  # the build alone takes several seconds
-    assert row["family"] == "traj"
+def test_the_wall_clock_limit_interrupts_a_real_casadi_build():
+    """The limit reaches into CasADi-heavy compilation (whose Python wrappers swallow
+    exceptions with bare excepts: the alarm repeats until the timeout gets through); the
+    failure keeps the problem's family for the rows."""
+    from robobench.bench.construction import DEFINITION_SECONDS, build_one
+    from robobench.problems.registry import problem_definition
+
+    problem = "cartpole-swingup:N=400"
+    problem_definition(problem)  # the definition (plan's part) is done: time the compilation
+    DEFINITION_SECONDS.pop(problem, None)
+    b = build_one(problem, "product-eq", 0.5, 0)
+    assert b.failure is not None and b.failure[0] == "time_limit", b
+    assert "exceeded the wall-clock limit of 0.5 s" in b.failure[1]
+    assert b.seconds < 5.0  # compiling it takes several seconds
+    assert b.meta == {"family": "traj"}
 
 
 def test_memory_cap_covers_problem_construction(tmp_path, temporary_problem):
@@ -232,9 +242,9 @@ def test_memory_cap_covers_problem_construction(tmp_path, temporary_problem):
     vm_kb = next(int(line.split()[1]) for line in Path("/proc/self/status").read_text()
                  .splitlines() if line.startswith("VmSize:"))
     cap_mb = vm_kb // 1024 + 1024
-    (row,) = execute_plan([spec("test-good", 0, problem="test-fat-build")], Store(tmp_path),
-                          memory_mb=cap_mb)
-    assert row["status"] == "error" and "memory cap" in row["message"], row["message"]
+    s = spec("test-good", 0, problem="test-fat-build")
+    p = plan([s], Store(tmp_path), memory_mb=cap_mb)
+    assert not p.todo and "memory cap" in p.unbuilt[0][1], p.unbuilt
     # and the driver's own limit is restored afterwards
     np.ones(400_000_000)[0] += 1
 

@@ -12,8 +12,11 @@ counting only after the build would be no limit. Each build therefore runs under
   duration of the build (and restoring it), so ``--memory`` means the same in construction as
   in the solve.
 
-A build that fails either, or raises, becomes a failed row for each of its runs (the runner
-does that); the duration of a successful build is charged to each run on it.
+Construction has two parts, both under these limits: the definition (the builder's symbolic
+expressions), which planning needs first because every run key hashes it
+(:func:`define_within_limit`; a problem that cannot be defined in time has no key, so its runs
+are reported and not run), and the compilation (:func:`build_one`; a failure becomes a failed
+row for each of its runs). The duration of both is charged to each run on the problem.
 """
 
 from __future__ import annotations
@@ -96,16 +99,19 @@ def construction_limits(seconds: float, memory_mb: int) -> Iterator[None]:
 DEFINITION_SECONDS: dict[str, float] = {}
 
 
-def define_within_limit(problem: str, seconds: float) -> str | None:
+def define_within_limit(problem: str, seconds: float, memory_mb: int = 0) -> str | None:
     """Build the problem's definition (and its digest, part of every run key) under the
-    wall-clock limit: None when it fits, else why not. Planning needs the run keys before any
-    run starts, so this is the first construction a study does."""
+    wall-clock limit and the memory cap: None when it fits, else why not. Planning needs the
+    run keys before any run starts, so this is the first construction a study does."""
     t0 = time.perf_counter()
     try:
-        with construction_limits(seconds, 0):
+        with construction_limits(seconds, memory_mb):
             problem_digest(problem)
     except ConstructionTimeout as exc:
         return f"{exc} while building its definition (the run key needs it)"
+    except MemoryError:
+        return (f"MemoryError: problem construction exceeded the memory cap ({memory_mb} MB) "
+                "while building its definition (the run key needs it)")
     except Exception:  # noqa: BLE001 - bad ids and broken builders are reported where they were
         return None
     DEFINITION_SECONDS[problem] = time.perf_counter() - t0

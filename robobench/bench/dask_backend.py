@@ -17,7 +17,7 @@ from __future__ import annotations
 from collections.abc import Iterator
 from typing import Any
 
-from robobench.bench.executor import Job, _failure, run_isolated
+from robobench.bench.executor import Job, failure_payload, run_isolated
 from robobench.errors import BadInput
 
 
@@ -30,7 +30,7 @@ def _run_one(job: Job, memory_mb: int, plugin_files: list[str]) -> dict[str, Any
     try:
         load_files(plugin_files)
     except BadInput as exc:  # e.g. the file is not on this worker: that run fails, not the study
-        return _failure(job.spec, "error", f"plugin on Dask worker: {exc}")
+        return failure_payload(job.spec, "error", f"plugin on Dask worker: {exc}")
     try:  # compile in the worker process, once per problem: its forked runs inherit it
         precompile([job.spec])
     except Exception:  # noqa: BLE001 - the forked run reports the same failure as its row

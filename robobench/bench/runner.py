@@ -14,6 +14,7 @@ n_comp, f_best), so that every report filter sees it.
 
 from __future__ import annotations
 
+import sys
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
@@ -39,16 +40,33 @@ class RunPlan:
     unbuilt: list[tuple[RunSpec, str]] = field(default_factory=list)
 
 
-def plan(specs: Iterable[RunSpec], store: Store, rerun: str = "none") -> RunPlan:
-    """Decide what runs: stored runs are skipped unless ``rerun`` selects them."""
+def _unbuildable(specs: list[RunSpec], memory_mb: int) -> dict[str, str]:
+    """Problems whose definition (needed for the run keys) cannot be built within the largest
+    wall-clock limit of their runs and the memory cap: {problem: why}."""
     from robobench.bench.construction import define_within_limit
 
-    specs = list(specs)
     limits: dict[str, float] = {}
     for s in specs:
         limits[s.problem] = max(limits.get(s.problem, 0.0), s.timeout)
-    failed = {p: why for p, lim in sorted(limits.items())
-              if (why := define_within_limit(p, lim)) is not None}
+    return {p: why for p, lim in sorted(limits.items())
+            if (why := define_within_limit(p, lim, memory_mb)) is not None}
+
+
+def _definable(specs: list[RunSpec], memory_mb: int) -> list[RunSpec]:
+    """The specs whose problems can be defined in time (plan() has already said which could
+    not; a direct caller of execute_plan is told here, on stderr)."""
+    failed = _unbuildable(specs, memory_mb)
+    for prob, why in failed.items():
+        print(f"warning: {prob}: {why}; its runs were not run", file=sys.stderr)
+    return [s for s in specs if s.problem not in failed]
+
+
+def plan(specs: Iterable[RunSpec], store: Store, rerun: str = "none",
+         memory_mb: int = 0) -> RunPlan:
+    """Decide what runs: stored runs are skipped unless ``rerun`` selects them; runs whose
+    problem cannot be defined within their limits are set aside (``unbuilt``)."""
+    specs = list(specs)
+    failed = _unbuildable(specs, memory_mb)
     unbuilt = [(s, failed[s.problem]) for s in specs if s.problem in failed]
     specs = _dedupe(s for s in specs if s.problem not in failed)
     stored = store.read_status(s.key for s in specs)
@@ -116,6 +134,7 @@ def execute_plan(todo: list[RunSpec], store: Store, jobs: int = 1,
     env = capture({s: get_solver(s).versions() for s in solvers
                    if get_solver(s).available()[0]})
     env_id = store.write_environment(env)
+    todo = _definable(todo, memory_mb)
     built = precompile(todo, memory_mb)
     dask = backend.startswith("dask")
     rows: list[dict[str, Any]] = []
