@@ -245,8 +245,8 @@ def test_memory_cap_covers_problem_construction(tmp_path, temporary_problem):
     s = spec("test-good", 0, problem="test-fat-build")
     p = plan([s], Store(tmp_path), memory_mb=cap_mb)
     assert not p.todo and "memory cap" in p.unbuilt[0][1], p.unbuilt
-    # and the driver's own limit is restored afterwards
-    np.ones(400_000_000)[0] += 1
+    # and the driver's own limit is restored afterwards (2.4 GB over a 1 GB headroom; untouched)
+    assert np.empty(300_000_000).size
 
 
 def _slow_verify(*args, **kwargs):
