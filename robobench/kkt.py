@@ -45,11 +45,12 @@ absolute bounds coincide with ``tol * scale_max`` for stationarity and complemen
 the primal test on rows whose bound exceeds 100 in magnitude; they become the binding test
 whenever a study loosens the scaled tolerances.
 
-The least-squares fallback (:func:`lsq_multipliers`) is sparse: one sparse LU of a regularised
-augmented system per round of a bounded primal-dual active-set loop on the multipliers' signs;
-when those multipliers fail, an exact sign-constrained fit (dense BVLS on small problems,
-sparse TRF + LSMR on large ones) is tried before the point is rejected. ``robobench
-bench-verify`` measures both.
+The least-squares fallback (:func:`lsq_multipliers`) is sparse on large problems: one sparse
+LU of a regularised augmented system per round of a bounded primal-dual active-set loop on the
+multipliers' signs; when those multipliers fail, an exact sign-constrained fit (sparse TRF +
+LSMR) is tried before the point is rejected. Small problems (LSQ_DENSE_MAX_COLS active
+constraints, LSQ_DENSE_MAX entries) use the exact dense BVLS directly. ``robobench
+bench-verify`` measures it.
 """
 
 from __future__ import annotations
