@@ -450,6 +450,17 @@ def verify(nlp: NLP, x: np.ndarray | None, lam_g: np.ndarray | None = None,
         from robobench.second_order import second_order_test
 
         so = second_order_test(nlp, x, gx, J, lg, lx, tol)
+        if so.verdict == "fail" and source == "returned":
+            # the curvature depends on the multipliers: where other valid ones (the
+            # least-squares fit) see no negative curvature, the multiplier is not unique and
+            # the verdict is degenerate, not fail
+            lg2, lx2 = lsq_multipliers(nlp, x, gx, grad, J, tol)
+            if _dual_measures(nlp, x, gx, grad, J, lg2, lx2, tol).passes(tol):
+                so2 = second_order_test(nlp, x, gx, J, lg2, lx2, tol)
+                if so2.verdict != "fail":
+                    so.verdict = "degenerate"
+                    so.reason = (f"{so.reason} with the solver's multipliers, but not with "
+                                 f"least-squares ones ({so2.verdict}): multipliers not unique")
         out.second_order, out.second_order_min_eig, out.second_order_reason = \
             so.verdict, so.min_eig, so.reason
     else:

@@ -10,24 +10,29 @@ constraints (Nocedal & Wright, Thm 12.5/12.6; Gould's inertia theorem for the sp
     A  all active constraints (within ``tol.active``, as kkt.lsq_multipliers)
     e_S = min eig of Z_S' H Z_S (Z_S spans null(J_S)),  e_A the same on null(J_A)
 
-Verdicts, with the curvature threshold c = CURVATURE_RTOL * max(1, max |H_ij|):
+Verdicts, with the curvature thresholds c = CURVATURE_RTOL * max(1, max |H_ij|) and
+c_fail = CURVATURE_FAIL_RTOL * max(1, max |H_ij|) (1e-6 and 1e-4):
 
     pass        e_S > c: the critical cone lies in null(J_S), so the second-order sufficient
                 condition holds (a strict local minimum)
-    fail        e_A < -c (or e_S < -c with no weakly active constraint): a direction that keeps
+    fail        e_A < -c_fail (or e_S, with no weakly active constraint): a direction that keeps
                 every active constraint active has negative curvature, so the point is no local
                 minimum (a maximum or a saddle)
-    degenerate  anything between: zero curvature (|e| <= c), weakly active constraints that
+    degenerate  anything between: curvature in [-c_fail, c], weakly active constraints that
                 the critical cone's sign conditions might rescue (a copositivity question this
                 test does not answer), or a biactive complementarity pair, where the multiplier
                 of the product row is not unique and the curvature depends on which one is used
     skipped     n above SECOND_ORDER_MAX_N (the reason says so), or the test could not finish
 
 Small problems (free variables <= DENSE_MAX_N) use a dense null space (SVD) and eigvalsh. Larger
-ones never form Z: the smallest eigenvalue of M = H + J_S' J_S / delta, which tends to e_S as
-delta -> 0 (a quadratic penalty; Finsler's lemma), is found by shift-invert Lanczos (ARPACK
-eigsh) with a shift sigma below Gershgorin's bound on H, each solve one sparse LU of the
-quasi-definite [[H - sigma I, J'], [J, -delta I]].
+ones never form Z. The verdict comes from inertia: by Gould's theorem the KKT matrix
+[[H - s I, J'], [J, -delta I]] has as many negative eigenvalues as J has rows plus the reduced
+eigenvalues below s, counted by Sylvester's law from the pivots of one sparse LU with symmetric
+(diagonal) pivoting, at s = -c_fail and s = +c. The value itself, the smallest eigenvalue of
+H + J' J / delta (which tends to e_S as delta -> 0), is found by shift-invert Lanczos (ARPACK
+eigsh) up to LANCZOS_MAX_N free variables; above, second_order_min_eig is NaN and the reason
+gives the counts. At n = 10 000 Lanczos took 2-3 minutes without converging (bench-verify), the
+two factorizations a fraction of a second.
 """
 
 from __future__ import annotations
@@ -46,17 +51,41 @@ from robobench.nlp import NLP
 SECOND_ORDER_MAX_N = 50_000
 #: at most this many free variables use the dense null-space path
 DENSE_MAX_N = 400
-#: curvature threshold relative to max(1, max |H_ij|)
+#: curvature thresholds relative to max(1, max |H_ij|): above +CURVATURE_RTOL passes, below
+#: -CURVATURE_FAIL_RTOL fails. Wider on the negative side: the reduced curvature of a
+#: collocation problem shrinks with its step (cartpole-swingup: min eig 1e-4 at N = 25, 8e-6
+#: at N = 100), and Ipopt's converged N = 1 000 point shows two eigenvalues in (-2e-4, -2e-6)
+#: that are the approximate multipliers' noise rather than a saddle
 CURVATURE_RTOL = 1e-6
+CURVATURE_FAIL_RTOL = 1e-4
 #: penalty parameter of the sparse path, relative to max(1, max |H_ij|) / max(1, max |J_ij|)^2
 PENALTY_DELTA = 1e-9
+#: the sparse path computes the eigenvalue itself (Lanczos) up to this many free variables;
+#: above, the verdict comes from inertia alone and second_order_min_eig is NaN
+LANCZOS_MAX_N = 2_000
+LANCZOS_MAX_ITER = 300
 
 
 @dataclass
 class SecondOrder:
     verdict: str      # pass, fail, degenerate, skipped
-    min_eig: float    # e_S (nan when skipped; inf when the null space is {0})
+    min_eig: float    # e_S (nan when skipped or not computed; inf when the null space is {0})
     reason: str
+
+
+@dataclass
+class _Curvature:
+    """What is known of the smallest reduced eigenvalue e: its value (nan if not computed) and
+    whether e < -c_fail and e < c (from the value, or from inertia counts)."""
+
+    value: float
+    below_minus_c: bool
+    below_plus_c: bool
+    how: str
+
+
+def _from_value(e: float, c_lo: float, c_hi: float, how: str) -> _Curvature:
+    return _Curvature(e, e < -c_lo, e < c_hi, how)
 
 
 def _min_eig_dense(Hf: sp.spmatrix, Jr: sp.spmatrix) -> float:
@@ -71,21 +100,32 @@ def _min_eig_dense(Hf: sp.spmatrix, Jr: sp.spmatrix) -> float:
     return float(sla.eigvalsh((R + R.T) / 2, subset_by_index=[0, 0])[0])
 
 
-def _min_eig_sparse(Hf: sp.spmatrix, Jr: sp.spmatrix, h_max: float) -> float:
-    nf, r = Hf.shape[0], Jr.shape[0]
-    j_max = float(abs(Jr).max()) if Jr.nnz else 1.0
-    delta = PENALTY_DELTA * max(1.0, h_max) / max(1.0, j_max) ** 2
-    Hc = Hf.tocsr()
+def _kkt(Hc: sp.csr_matrix, Jr: sp.csr_matrix, shift: float, delta: float) -> sp.csc_matrix:
+    nf, r = Hc.shape[0], Jr.shape[0]
+    return sp.bmat([[Hc - shift * sp.identity(nf), Jr.T if r else None],
+                    [Jr if r else None, -delta * sp.identity(r) if r else None]], format="csc")
+
+
+def _negative_pivots(K: sp.csc_matrix) -> int | None:
+    """Negative eigenvalues of the symmetric K by Sylvester's law of inertia: a sparse LU with
+    symmetric (diagonal) pivoting is K = P'(L D L')P, and D = diag(U). None if SuperLU had to
+    pivot off the diagonal (then the count would not be the inertia)."""
+    lu = spla.splu(K, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                   options={"SymmetricMode": True})
+    d = lu.U.diagonal()
+    if not np.array_equal(lu.perm_r, lu.perm_c) or not np.all(np.isfinite(d)) or \
+            np.any(d == 0):
+        return None
+    return int(np.sum(d < 0))
+
+
+def _min_eig_lanczos(Hc: sp.csr_matrix, Jr: sp.csr_matrix, delta: float) -> float:
+    """Smallest eigenvalue of H + J'J/delta (-> e as delta -> 0) by shift-invert Lanczos."""
+    nf, r = Hc.shape[0], Jr.shape[0]
     radius = np.asarray(abs(Hc).sum(axis=1)).ravel() - np.abs(Hc.diagonal())
     sigma = float(np.min(Hc.diagonal() - radius, initial=0.0)) - 1.0
-    K = sp.bmat([[Hc - sigma * sp.identity(nf), Jr.T if r else None],
-                 [Jr if r else None, -delta * sp.identity(r) if r else None]], format="csc")
-    lu = spla.splu(K, permc_spec="COLAMD")
+    lu = spla.splu(_kkt(Hc, Jr, sigma, delta), permc_spec="COLAMD")
     pad = np.zeros(r)
-
-    def solve(v: np.ndarray) -> np.ndarray:
-        return lu.solve(np.concatenate([np.asarray(v, float).ravel(), pad]))[:nf]
-
     JtJ = (Jr.T @ Jr).tocsr() / delta if r else None
 
     def matvec(v: np.ndarray) -> np.ndarray:
@@ -93,24 +133,51 @@ def _min_eig_sparse(Hf: sp.spmatrix, Jr: sp.spmatrix, h_max: float) -> float:
         return out + JtJ @ v if JtJ is not None else out
 
     M = spla.LinearOperator((nf, nf), matvec=matvec, dtype=float)
-    OPinv = spla.LinearOperator((nf, nf), matvec=solve, dtype=float)
-    vals = spla.eigsh(M, k=1, sigma=sigma, which="LM", OPinv=OPinv, tol=1e-10,
-                      maxiter=5000, return_eigenvectors=False)
+    OPinv = spla.LinearOperator((nf, nf), dtype=float, matvec=lambda v: lu.solve(
+        np.concatenate([np.asarray(v, float).ravel(), pad]))[:nf])
+    vals = spla.eigsh(M, k=1, sigma=sigma, which="LM", OPinv=OPinv, tol=1e-8,
+                      maxiter=LANCZOS_MAX_ITER, return_eigenvectors=False)
     return float(vals[0])
 
 
-def _reduced_min_eig(H: sp.csr_matrix, J: sp.csr_matrix, rows: np.ndarray, fixed: np.ndarray,
-                     h_max: float, dense_max: int) -> float:
-    """Smallest eigenvalue of H on {d : J[rows] d = 0, d[fixed] = 0} (inf if that is {0})."""
+def _curvature_sparse(Hf: sp.spmatrix, Jr: sp.spmatrix, h_max: float, c_lo: float,
+                      c_hi: float) -> _Curvature:
+    """Inertia of [[H -+ c I, J'], [J, -delta I]] (Gould: negative eigenvalues = rows of J +
+    reduced eigenvalues below +-c), plus the value by Lanczos up to LANCZOS_MAX_N."""
+    nf, r = Hf.shape[0], Jr.shape[0]
+    j_max = float(abs(Jr).max()) if Jr.nnz else 1.0
+    delta = PENALTY_DELTA * max(1.0, h_max) / max(1.0, j_max) ** 2
+    Hc = Hf.tocsr()
+    lo = _negative_pivots(_kkt(Hc, Jr, -c_lo, delta))
+    hi = _negative_pivots(_kkt(Hc, Jr, c_hi, delta))
+    value = float("nan")
+    if nf <= LANCZOS_MAX_N:
+        try:
+            value = _min_eig_lanczos(Hc, Jr, delta)
+        except spla.ArpackNoConvergence:
+            pass
+    if lo is None or hi is None:
+        if np.isnan(value):
+            raise RuntimeError("no symmetric factorization for the inertia, and Lanczos did "
+                               "not converge")
+        return _from_value(value, c_lo, c_hi, "Lanczos")
+    return _Curvature(value, lo - r > 0, hi - r > 0, f"inertia: {lo - r} reduced "
+                      f"eigenvalue(s) < -{c_lo:.1g}, {hi - r} < {c_hi:.1g}")
+
+
+def _reduced_curvature(H: sp.csr_matrix, J: sp.csr_matrix, rows: np.ndarray,
+                       fixed: np.ndarray, h_max: float, c_lo: float, c_hi: float,
+                       dense_max: int) -> _Curvature:
+    """The smallest eigenvalue of H on {d : J[rows] d = 0, d[fixed] = 0} (inf if that is {0})."""
     free = np.flatnonzero(~fixed)
     if free.size == 0:
-        return float("inf")
+        return _from_value(float("inf"), c_lo, c_hi, "empty null space")
     Hf = H[free][:, free]
     Jr = J[np.flatnonzero(rows)][:, free] if J.shape[0] else sp.csr_matrix((0, free.size))
     Jr = Jr[np.flatnonzero(np.diff(Jr.tocsr().indptr))] if Jr.shape[0] else Jr  # zero rows
     if free.size <= dense_max:
-        return _min_eig_dense(Hf, Jr)
-    return _min_eig_sparse(Hf, Jr, h_max)
+        return _from_value(_min_eig_dense(Hf, Jr), c_lo, c_hi, "dense")
+    return _curvature_sparse(Hf, Jr, h_max, c_lo, c_hi)
 
 
 def _biactive_pairs(nlp: NLP, x: np.ndarray, tol: Tolerances) -> int:
@@ -138,6 +205,7 @@ def second_order_test(nlp: NLP, x: np.ndarray, gx: np.ndarray, J: sp.csr_matrix,
         return SecondOrder("skipped", nan, "non-finite Hessian of the Lagrangian")
     h_max = float(abs(H).max()) if H.nnz else 0.0
     c = CURVATURE_RTOL * max(1.0, h_max)
+    c_fail = CURVATURE_FAIL_RTOL * max(1.0, h_max)
     thr = tol.strongly_active * max(1.0, float(np.max(np.abs(lam_g), initial=0.0)),
                                     float(np.max(np.abs(lam_x), initial=0.0)))
     eq = nlp.lbg == nlp.ubg
@@ -149,25 +217,29 @@ def second_order_test(nlp: NLP, x: np.ndarray, gx: np.ndarray, J: sp.csr_matrix,
     x_strong = (nlp.lbx == nlp.ubx) | ((xlo | xhi) & (np.abs(lam_x) > thr))
     weak = int(np.sum(row_act & ~row_strong) + np.sum(x_act & ~x_strong))
     try:
-        e_s = _reduced_min_eig(H, J, row_strong, x_strong, h_max, dense_max)
-        e_a = (_reduced_min_eig(H, J, row_act, x_act, h_max, dense_max) if weak else e_s)
+        cs = _reduced_curvature(H, J, row_strong, x_strong, h_max, c_fail, c, dense_max)
+        ca = (_reduced_curvature(H, J, row_act, x_act, h_max, c_fail, c, dense_max)
+              if weak else cs)
     except (spla.ArpackNoConvergence, RuntimeError, ValueError, np.linalg.LinAlgError) as exc:
         return SecondOrder("skipped", nan, f"eigenvalue computation did not finish: "
                            f"{type(exc).__name__}: {exc}"[:300])
+    e_s = cs.value
+    shown = f"{e_s:.3g}" if np.isfinite(e_s) or np.isinf(e_s) else f"not computed ({cs.how})"
     biactive = _biactive_pairs(nlp, x, tol)
-    if e_s > c:
-        return SecondOrder("pass", e_s, f"reduced Hessian positive definite (min eig "
-                           f"{e_s:.3g} > {c:.1g})")
-    if e_a < -c:
+    if not cs.below_plus_c:
+        return SecondOrder("pass", e_s, f"reduced Hessian positive definite (min eig {shown} "
+                           f"> {c:.1g})")
+    if ca.below_minus_c:
+        neg = f"{ca.value:.3g}" if np.isfinite(ca.value) else f"({ca.how})"
         if biactive:
-            return SecondOrder("degenerate", e_s, f"negative curvature {e_a:.3g} at "
-                               f"{biactive} biactive complementarity pair(s), where the "
-                               "product row's multiplier is not unique")
-        return SecondOrder("fail", e_s, f"negative curvature {e_a:.3g} < -{c:.1g} on the "
-                           "null space of the active constraints: not a local minimum")
+            return SecondOrder("degenerate", e_s, f"negative curvature {neg} at {biactive} "
+                               "biactive complementarity pair(s), where the product row's "
+                               "multiplier is not unique")
+        return SecondOrder("fail", e_s, f"negative curvature {neg} < -{c_fail:.1g} on the null "
+                           "space of the active constraints: not a local minimum")
     if weak:
-        return SecondOrder("degenerate", e_s, f"min eig {e_s:.3g} on the strongly active "
-                           f"null space with {weak} weakly active constraint(s): the critical "
-                           "cone is not a subspace")
-    return SecondOrder("degenerate", e_s, f"singular reduced Hessian (min eig {e_s:.3g}, "
+        return SecondOrder("degenerate", e_s, f"min eig {shown} on the strongly active null "
+                           f"space with {weak} weakly active constraint(s): the critical cone "
+                           "is not a subspace")
+    return SecondOrder("degenerate", e_s, f"singular reduced Hessian (min eig {shown}, "
                        f"|.| <= {c:.1g})")

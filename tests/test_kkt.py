@@ -186,8 +186,10 @@ def test_biactive_mpcc_point_is_degenerate():
     assert v.verified and v.second_order == "degenerate", v.second_order_reason
 
 
-def test_second_order_dense_and_sparse_paths_agree():
-    """The sparse (penalty + shift-invert Lanczos) path finds the dense path's eigenvalue."""
+def test_second_order_dense_and_sparse_paths_agree(monkeypatch):
+    """The sparse path (inertia, and the value by shift-invert Lanczos) agrees with the dense
+    path."""
+    import robobench.second_order as second_order
     from robobench.second_order import second_order_test
 
     nlp = build_problem("cartpole-swingup:N=10")
@@ -200,6 +202,11 @@ def test_second_order_dense_and_sparse_paths_agree():
     assert np.isfinite(dense.min_eig)
     assert sparse.min_eig == pytest.approx(dense.min_eig, rel=1e-5, abs=1e-6)
     assert sparse.verdict == dense.verdict
+    # above LANCZOS_MAX_N the verdict comes from inertia alone
+    monkeypatch.setattr(second_order, "LANCZOS_MAX_N", 0)
+    counted = second_order_test(nlp, x, gx, J, lam_g, lam_x, Tolerances(), dense_max=0)
+    assert counted.verdict == dense.verdict and np.isnan(counted.min_eig)
+    assert "inertia" in counted.reason
 
 
 def test_second_order_above_the_cap_is_skipped_with_a_reason():
@@ -251,3 +258,22 @@ def test_m_stationary_minimum_that_is_not_strongly_stationary_verifies():
     nlp = build_problem("mpcc-ralph1", "fischer-burmeister")
     v = verify(nlp, np.zeros(nlp.n))
     assert v.verified and v.mpcc_stationarity == "M", v.reason
+
+
+@pytest.mark.parametrize("f_of,verdict", [(lambda x: -(x[0] - x[1]) ** 2 + x[2] ** 2, "fail"),
+                                          (lambda x: (x[0] - x[1]) ** 2 + x[2] ** 2, "pass")])
+def test_inertia_path_finds_saddles_and_minima(f_of, verdict, monkeypatch):
+    """With x0 + x1 + x2 = 0 as the only constraint, the sparse inertia count sees the same
+    curvature as the dense null space."""
+    import casadi as ca
+
+    import robobench.second_order as second_order
+    from robobench.second_order import second_order_test
+
+    monkeypatch.setattr(second_order, "LANCZOS_MAX_N", 0)
+    nlp = _plain("three", f_of, n=3, g_of=lambda x: ca.sum1(x), lbg=(0,), ubg=(0,))
+    x = np.zeros(3)
+    args = (nlp, x, nlp.g_raw(x), nlp.jac_raw(x), np.zeros(1), np.zeros(3), Tolerances())
+    dense = second_order_test(*args)
+    sparse = second_order_test(*args, dense_max=0)
+    assert dense.verdict == sparse.verdict == verdict, (dense.reason, sparse.reason)
