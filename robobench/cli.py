@@ -1,4 +1,5 @@
-"""The ``robobench`` command: run, suite, report, list, show, plot.
+"""The ``robobench`` command: run, suite, report, list, show, plot (and the verifier's
+reverify, bench-verify: cli_verify.py).
 
 Bad input (unknown problem, solver, option, parameter, suite; malformed TOML; unwritable
 output) prints one line and exits with code 2, never a traceback. Heavy modules (CasADi,
@@ -101,7 +102,11 @@ def _execute(specs: list[Any], out: str, jobs: int, rerun: str, dask: str | None
         store.ensure_writable()
     except OSError as exc:
         raise CliError(f"cannot write results to {out!r}: {exc.strerror or exc}") from None
-    p = plan(specs, store, rerun)
+    p = plan(specs, store, rerun, memory_mb=memory)
+    for prob in dict.fromkeys(s.problem for s, _ in p.unbuilt):
+        n = sum(1 for s, _ in p.unbuilt if s.problem == prob)
+        why = next(w for s, w in p.unbuilt if s.problem == prob)
+        click.echo(f"warning: {prob}: {why}; its {n} run(s) were not run", err=True)
     for s, why in p.unavailable:
         click.echo(f"note: {s.solver} unavailable ({why}); its runs are stored as errors",
                    err=True)
@@ -202,8 +207,11 @@ def run(problems: tuple[str, ...], solvers: tuple[str, ...], seeds: int, first_s
              for p in probs for s, o in solvs for k in seed_list]
     done, skipped = _execute(specs, out, jobs, _rerun_mode(force, rerun_failed,
                                                            rerun_timeouts), dask, memory)
-    order = {s.key: i for i, s in enumerate(specs)}
-    rows = sorted(done + _stored_rows(out, skipped), key=lambda r: order.get(r["run_key"], 0))
+    # ordered as requested, by identity fields (a key would rebuild a problem never built)
+    order = {(s.problem, s.solver, s.options_json(), s.start, s.seed): i
+             for i, s in enumerate(specs)}
+    rows = sorted(done + _stored_rows(out, skipped), key=lambda r: order.get(
+        (r["problem"], r["solver"], r["solver_options"], r["start"], r["seed"]), 0))
     emit(rows, fmt, RUN_TABLE, RUN_MACHINE, group=PROBLEM)
     if fmt == "table":
         if any(r.get("stored") for r in rows):
@@ -403,6 +411,15 @@ def export(problem: str, fmt: str, out: str | None) -> None:
     click.echo(f"{canon}: wrote {path} (n={d.x.numel()}, constraints={n_g}, "
                f"complementarity pairs={n_comp})")
 
+
+def _register_verifier_commands() -> None:
+    from robobench.cli_verify import bench_verify, reverify
+
+    main.add_command(reverify)
+    main.add_command(bench_verify)
+
+
+_register_verifier_commands()
 
 if __name__ == "__main__":
     main()
