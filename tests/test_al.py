@@ -6,6 +6,8 @@ multipliers the solver returns, for each inner solver.
 
 from __future__ import annotations
 
+import re
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -213,6 +215,7 @@ def test_default_multiplier_signs_and_counting() -> None:
     assert {"mu", "outer", "inf_pr", "inf_du", "f", "time"} <= set(rows[0])
     sv, lv = get_solver("al").versions()
     assert sv.startswith("robobench-al ") and "scipy" in lv and "numpy" in lv
+    assert re.fullmatch(r"robobench-al \S+\+[0-9a-f]{10}", sv)  # the sources' digest
 
 
 @pytest.mark.parametrize("precond", ["diag", "ichol"])

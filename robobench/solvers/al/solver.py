@@ -25,8 +25,11 @@ and ``time_limit``. A run that ends on such a test but within ``acceptable_tol``
 
 from __future__ import annotations
 
+import functools
+import hashlib
 import math
 import time
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -120,7 +123,9 @@ class ALSolver(Solver):
 
     @classmethod
     def versions(cls) -> tuple[str, str]:
-        return (f"robobench-al {robobench.__version__}",
+        """The version names the code: a digest of the al package's sources, because run keys
+        include the solver version and an edited algorithm must never reuse stored runs."""
+        return (f"robobench-al {robobench.__version__}+{_source_digest()}",
                 f"scipy {scipy.__version__} / numpy {np.__version__}")
 
     def _solve(self, nlp: NLP, x0: np.ndarray, lam_g0: np.ndarray | None,
@@ -399,3 +404,13 @@ class ALSolver(Solver):
                              "soc_steps": int(getattr(inner, "soc_steps", 0)),
                              "feas_final": float(rn), "pg_final": float(pg)},
         )
+
+
+@functools.lru_cache(maxsize=1)
+def _source_digest() -> str:
+    """Short sha256 of every module of robobench/solvers/al (sorted by name)."""
+    h = hashlib.sha256()
+    for path in sorted(Path(__file__).parent.glob("*.py")):
+        h.update(path.name.encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()[:10]
