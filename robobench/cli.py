@@ -229,7 +229,8 @@ def run(problems: tuple[str, ...], solvers: tuple[str, ...], seeds: int, first_s
 @click.option("--only-solver", "only_solvers", multiple=True, metavar="NAME",
               help="run only this solver's runs (repeatable; runs they warm-start from stay)")
 @click.option("--only-problem", "only_problems", multiple=True, metavar="GLOB",
-              help="run only problems whose name matches (repeatable, e.g. 'mpcc-*')")
+              help="run only problems whose name or full id matches (repeatable, "
+                   "e.g. 'mpcc-*', '*N=500*')")
 @_common_exec_options
 @plugin_option
 @guarded

@@ -10,6 +10,7 @@ from robobench.bench.spec import RunSpec
 from robobench.bench.store import Store
 from robobench.bench.suite import expand_group, filter_specs, load_suite, suite_names
 from robobench.errors import BadInput
+from robobench.problems import parse_problem_id
 
 
 @pytest.mark.parametrize("name", suite_names())
@@ -47,6 +48,14 @@ def test_filters_keep_the_reference_of_warm_runs():
     assert sum(s.start == "reference" for s in kept) == 1
     with pytest.raises(BadInput):
         filter_specs(specs, ("no-such-solver",))
+
+
+def test_problem_filter_matches_the_full_id():
+    specs = [RunSpec("f", parse_problem_id(p)[2], "ipopt", start="reference")
+             for p in ("block-1d:N=5", "block-1d:N=7", "arm-ig")]
+    kept = filter_specs(specs, (), ("*N=7*",))
+    assert [s.problem for s in kept] == [parse_problem_id("block-1d:N=7")[2]]
+    assert len(filter_specs(specs, (), ("block-1d",))) == 2  # the name alone still matches
 
 
 def test_same_suite_and_seeds_give_identical_starts_and_counters(tmp_path):

@@ -181,8 +181,9 @@ def expand_globs(where: str, names: list[str], base: Path | None = None) -> list
 
 def filter_specs(specs: list[RunSpec], solvers: tuple[str, ...] = (),
                  problems: tuple[str, ...] = ()) -> list[RunSpec]:
-    """Keep the runs of the given solvers / problem-name globs, plus the stored-solution runs
-    they warm-start from (a warm run without its reference cannot start)."""
+    """Keep the runs of the given solvers / problem globs, plus the stored-solution runs they
+    warm-start from (a warm run without its reference cannot start). A glob matches the
+    problem's name (``mpcc-*``) or its canonical id with every parameter (``*N=500*``)."""
     import fnmatch
 
     for name in solvers:
@@ -190,7 +191,7 @@ def filter_specs(specs: list[RunSpec], solvers: tuple[str, ...] = (),
     keep = [s for s in specs
             if (not solvers or s.solver in solvers)
             and (not problems or any(fnmatch.fnmatch(s.problem.partition(":")[0], g)
-                                     for g in problems))]
+                                     or fnmatch.fnmatch(s.problem, g) for g in problems))]
     if not keep:
         raise BadInput("the filters select no run of this suite")
     needed = {s.warm_from for s in keep if s.warm_from}
