@@ -103,22 +103,23 @@ def _execute(specs: list[Any], out: str, jobs: int, rerun: str, dask: str | None
     except OSError as exc:
         raise CliError(f"cannot write results to {out!r}: {exc.strerror or exc}") from None
     p = plan(specs, store, rerun, memory_mb=memory)
-    for prob in dict.fromkeys(s.problem for s, _ in p.unbuilt):
-        n = sum(1 for s, _ in p.unbuilt if s.problem == prob)
-        why = next(w for s, w in p.unbuilt if s.problem == prob)
-        click.echo(f"warning: {prob}: {why}; its {n} run(s) were not run", err=True)
+    for prob in dict.fromkeys(s.problem for s, _, _ in p.unbuilt):
+        n = sum(1 for s, _, _ in p.unbuilt if s.problem == prob)
+        why = next(w for s, _, w in p.unbuilt if s.problem == prob)
+        click.echo(f"warning: {prob}: {why}; its {n} run(s) are stored as failed, not run",
+                   err=True)
     for s, why in p.unavailable:
         click.echo(f"note: {s.solver} unavailable ({why}); its runs are stored as errors",
                    err=True)
     if p.skipped:
         click.echo(f"{len(p.skipped)} run(s) already stored, skipped (use --force to rerun)",
                    err=True)
-    if not p.todo:
+    if not p.todo and not p.unbuilt:
         return [], p.skipped
     backend = f"dask:{dask}" if dask else "processes"
-    with RunProgress(len(p.todo), quiet) as prog:
+    with RunProgress(len(p.todo) + len(p.unbuilt), quiet) as prog:
         rows = execute_plan(p.todo, store, jobs=jobs, memory_mb=memory, on_done=prog.finished,
-                            backend=backend, on_start=prog.started)
+                            backend=backend, on_start=prog.started, unbuilt=p.unbuilt)
     return rows, p.skipped
 
 

@@ -190,8 +190,8 @@ def temporary_problem():
 
 def test_the_wall_clock_limit_covers_problem_construction(tmp_path, temporary_problem):
     """A problem whose definition takes 30 s under a 1 s limit costs about 1 s, not 30: the
-    run has no key without its problem (the key hashes the definition), so it is reported
-    and not run."""
+    run has no digest without its problem, so it is stored as a time_limit row under the
+    ``undefined`` marker digest, not run, and skipped when planned again with the same limit."""
     import time
 
     from robobench.problems.classic import rosenbrock_box
@@ -205,10 +205,20 @@ def test_the_wall_clock_limit_covers_problem_construction(tmp_path, temporary_pr
     t = time.perf_counter()
     p = plan([s], Store(tmp_path))
     assert time.perf_counter() - t < 25  # not the builder's 30 s
-    assert not p.todo and [x for x, _ in p.unbuilt] == [s]
-    assert "construction exceeded the wall-clock limit of 1 s" in p.unbuilt[0][1]
+    assert not p.todo and [(x, st) for x, st, _ in p.unbuilt] == [(s, "time_limit")]
+    assert "construction exceeded the wall-clock limit of 1 s" in p.unbuilt[0][2]
+    rows = execute_plan(p.todo, Store(tmp_path), unbuilt=p.unbuilt)
+    assert [(r["status"], r["family"], r["verified"]) for r in rows] == [
+        ("time_limit", "classic", False)]
+    stored = Store(tmp_path).read_run(s.key)
+    assert stored is not None and "wall-clock limit of 1 s" in stored["error_reason"]
+    again = plan([spec("test-good", 0, problem="test-slow-build", timeout=1.0)],
+                 Store(tmp_path))
+    assert not again.todo and not again.unbuilt and [x.key for x in again.skipped] == [s.key]
     t = time.perf_counter()
-    assert execute_plan([s], Store(tmp_path)) == []  # a direct caller: told, not stuck
+    direct = spec("test-good", 1, problem="test-slow-build", timeout=1.0)
+    rows = execute_plan([direct], Store(tmp_path))  # a direct caller: stored, not stuck
+    assert [r["status"] for r in rows] == ["time_limit"]
     assert time.perf_counter() - t < 25
 
 
@@ -244,7 +254,8 @@ def test_memory_cap_covers_problem_construction(tmp_path, temporary_problem):
     cap_mb = vm_kb // 1024 + 1024
     s = spec("test-good", 0, problem="test-fat-build")
     p = plan([s], Store(tmp_path), memory_mb=cap_mb)
-    assert not p.todo and "memory cap" in p.unbuilt[0][1], p.unbuilt
+    assert not p.todo and "memory cap" in p.unbuilt[0][2], p.unbuilt
+    assert p.unbuilt[0][1] == "error"
     # and the driver's own limit is restored afterwards (2.4 GB over a 1 GB headroom; untouched)
     assert np.empty(300_000_000).size
 

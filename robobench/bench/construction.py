@@ -14,9 +14,10 @@ counting only after the build would be no limit. Each build therefore runs under
 
 Construction has two parts, both under these limits: the definition (the builder's symbolic
 expressions), which planning needs first because every run key hashes it
-(:func:`define_within_limit`; a problem that cannot be defined in time has no key, so its runs
-are reported and not run), and the compilation (:func:`build_one`; a failure becomes a failed
-row for each of its runs). The duration of both is charged to each run on the problem.
+(:func:`define_within_limit`; a problem that cannot be defined in time has no digest, so its
+runs are stored as failed rows under a marker digest, ``undefined``, and not run), and the
+compilation (:func:`build_one`; a failure becomes a failed row for each of its runs). The
+duration of both is charged to each run on the problem.
 """
 
 from __future__ import annotations
@@ -99,26 +100,27 @@ def construction_limits(seconds: float, memory_mb: int) -> Iterator[None]:
 DEFINITION_SECONDS: dict[str, float] = {}
 
 
-def define_within_limit(problem: str, seconds: float, memory_mb: int = 0) -> str | None:
+def define_within_limit(problem: str, seconds: float, memory_mb: int = 0
+                        ) -> tuple[str, str] | None:
     """Build the problem's definition (and its digest, part of every run key) under the
-    wall-clock limit and the memory cap: None when it fits, else why not. Planning needs the
-    run keys before any run starts, so this is the first construction a study does."""
+    wall-clock limit and the memory cap: None when it fits, else (status, why not). Planning
+    needs the run keys before any run starts, so this is the first construction a study does."""
     t0 = time.perf_counter()
     try:
         with construction_limits(seconds, memory_mb):
             problem_digest(problem)
     except ConstructionTimeout as exc:
-        return f"{exc} while building its definition (the run key needs it)"
+        return "time_limit", f"{exc} while building its definition (the run key needs it)"
     except MemoryError:
-        return (f"MemoryError: problem construction exceeded the memory cap ({memory_mb} MB) "
-                "while building its definition (the run key needs it)")
+        return "error", (f"MemoryError: problem construction exceeded the memory cap "
+                         f"({memory_mb} MB) while building its definition (the run key needs it)")
     except Exception:  # noqa: BLE001 - bad ids and broken builders are reported where they were
         return None
     DEFINITION_SECONDS[problem] = time.perf_counter() - t0
     return None
 
 
-def _family(problem: str) -> dict[str, Any]:
+def problem_family(problem: str) -> dict[str, Any]:
     """What is known of a problem that could not be built: its registry family."""
     from robobench.problems import parse_problem_id
 
@@ -134,17 +136,17 @@ def build_one(problem: str, formulation: str, seconds: float, memory_mb: int) ->
         with construction_limits(max(1e-3, seconds - (time.perf_counter() - t0)), memory_mb):
             nlp = build_problem(problem, transcription(formulation))
     except ConstructionTimeout:
-        return Built(time.perf_counter() - t0, _family(problem), (
+        return Built(time.perf_counter() - t0, problem_family(problem), (
             "time_limit", f"problem construction exceeded the wall-clock limit of {seconds:g} s"
             f" ({DEFINITION_SECONDS.get(problem, 0.0):.3g} s of it building the definition)"))
     except MemoryError:
-        return Built(time.perf_counter() - t0, _family(problem), (
+        return Built(time.perf_counter() - t0, problem_family(problem), (
             "error", f"MemoryError: problem construction exceeded the memory cap "
             f"({memory_mb} MB)"))
     except BadInput:
         raise
     except Exception as exc:  # a problem that cannot be built costs its runs, not the study
-        return Built(time.perf_counter() - t0, _family(problem), (
+        return Built(time.perf_counter() - t0, problem_family(problem), (
             "error", f"problem construction failed: {type(exc).__name__}: {exc}"[:2000]))
     return Built(time.perf_counter() - t0, meta_fields(nlp))
 

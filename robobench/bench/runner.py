@@ -14,13 +14,12 @@ n_comp, f_best), so that every report filter sees it.
 
 from __future__ import annotations
 
-import sys
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from typing import Any
 
-from robobench.bench.construction import Built, build_all
+from robobench.bench.construction import Built, build_all, problem_family
 from robobench.bench.environment import capture
 from robobench.bench.executor import DEFAULT_MEMORY_MB, Job, failure_payload, run_isolated
 from robobench.bench.spec import RunSpec
@@ -35,14 +34,15 @@ class RunPlan:
     todo: list[RunSpec] = field(default_factory=list)
     skipped: list[RunSpec] = field(default_factory=list)
     unavailable: list[tuple[RunSpec, str]] = field(default_factory=list)
-    #: runs whose problem could not even be defined within their wall-clock limit: without
-    #: its definition a run has no key, so they are neither run nor stored (the CLI says so)
-    unbuilt: list[tuple[RunSpec, str]] = field(default_factory=list)
+    #: runs whose problem could not even be defined within their limits, as (spec, status,
+    #: why): they are not run; execute_plan stores each as a failed row keyed with the
+    #: ``undefined`` marker digest (RunSpec.mark_undefined), so nothing is silently dropped
+    unbuilt: list[tuple[RunSpec, str, str]] = field(default_factory=list)
 
 
-def _unbuildable(specs: list[RunSpec], memory_mb: int) -> dict[str, str]:
+def _unbuildable(specs: list[RunSpec], memory_mb: int) -> dict[str, tuple[str, str]]:
     """Problems whose definition (needed for the run keys) cannot be built within the largest
-    wall-clock limit of their runs and the memory cap: {problem: why}."""
+    wall-clock limit of their runs and the memory cap: {problem: (status, why)}."""
     from robobench.bench.construction import define_within_limit
 
     limits: dict[str, float] = {}
@@ -52,37 +52,45 @@ def _unbuildable(specs: list[RunSpec], memory_mb: int) -> dict[str, str]:
             if (why := define_within_limit(p, lim, memory_mb)) is not None}
 
 
-def _definable(specs: list[RunSpec], memory_mb: int) -> list[RunSpec]:
-    """The specs whose problems can be defined in time (plan() has already said which could
-    not; a direct caller of execute_plan is told here, on stderr)."""
+def _split_definable(specs: list[RunSpec], memory_mb: int
+                     ) -> tuple[list[RunSpec], list[tuple[RunSpec, str, str]]]:
+    """(specs whose problems can be defined in time, the others as (spec, status, why) with
+    their keys marked undefined)."""
     failed = _unbuildable(specs, memory_mb)
-    for prob, why in failed.items():
-        print(f"warning: {prob}: {why}; its runs were not run", file=sys.stderr)
-    return [s for s in specs if s.problem not in failed]
+    unbuilt = []
+    for s in specs:
+        if s.problem in failed:
+            s.mark_undefined()
+            unbuilt.append((s, *failed[s.problem]))
+    return [s for s in specs if s.problem not in failed], unbuilt
+
+
+def _again(rerun: str, status: str, verified: bool) -> bool:
+    """Whether a stored run is run again under the ``rerun`` mode."""
+    return (rerun == "all"
+            or rerun == "failed" and (status == "error" or not verified)
+            or rerun == "timeouts" and status == "time_limit")
 
 
 def plan(specs: Iterable[RunSpec], store: Store, rerun: str = "none",
          memory_mb: int = 0) -> RunPlan:
     """Decide what runs: stored runs are skipped unless ``rerun`` selects them; runs whose
-    problem cannot be defined within their limits are set aside (``unbuilt``)."""
-    specs = list(specs)
-    failed = _unbuildable(specs, memory_mb)
-    unbuilt = [(s, failed[s.problem]) for s in specs if s.problem in failed]
-    specs = _dedupe(s for s in specs if s.problem not in failed)
-    stored = store.read_status(s.key for s in specs)
-    status = {k: v[0] for k, v in stored.items()}
-    verified = {k: v[1] for k, v in stored.items()}
-    out = RunPlan(unbuilt=unbuilt)
+    problem cannot be defined within their limits are set aside (``unbuilt``), unless their
+    failed rows are already stored (then they are skipped like any stored run)."""
+    definable, unbuilt = _split_definable(list(specs), memory_mb)
+    specs = _dedupe(definable)
+    stored = store.read_status([s.key for s in specs] + [s.key for s, _, _ in unbuilt])
+    out = RunPlan()
+    for s, status, why in unbuilt:
+        if s.key in stored and not _again(rerun, *stored[s.key]):
+            out.skipped.append(s)
+        else:
+            out.unbuilt.append((s, status, why))
     availability = {name: get_solver(name).available() for name in {s.solver for s in specs}}
     for s in specs:
-        k = s.key
-        if k in status:
-            again = (rerun == "all"
-                     or rerun == "failed" and (status[k] == "error" or not verified[k])
-                     or rerun == "timeouts" and status[k] == "time_limit")
-            if not again:
-                out.skipped.append(s)
-                continue
+        if s.key in stored and not _again(rerun, *stored[s.key]):
+            out.skipped.append(s)
+            continue
         ok, why = availability[s.solver]
         if not ok:
             out.unavailable.append((s, why))
@@ -126,18 +134,29 @@ def execute_plan(todo: list[RunSpec], store: Store, jobs: int = 1,
                  memory_mb: int = DEFAULT_MEMORY_MB,
                  on_done: Callable[[dict[str, Any]], None] | None = None,
                  backend: str = "processes",
-                 on_start: Callable[[Job], None] | None = None) -> list[dict[str, Any]]:
+                 on_start: Callable[[Job], None] | None = None,
+                 unbuilt: Iterable[tuple[RunSpec, str, str]] = ()) -> list[dict[str, Any]]:
     """Run the specs phase by phase; every finished run is stored before the next is read.
-    ``on_start(job)`` is called as each run's worker starts (local backends only)."""
+    ``unbuilt`` (RunPlan.unbuilt) and the specs of ``todo`` whose problems cannot be defined
+    in time are stored as failed rows first. ``on_start(job)`` is called as each run's worker
+    starts (local backends only)."""
     store.ensure_writable()
-    solvers = sorted({s.solver for s in todo})
+    unbuilt = list(unbuilt)
+    solvers = sorted({s.solver for s in todo} | {u[0].solver for u in unbuilt})
     env = capture({s: get_solver(s).versions() for s in solvers
                    if get_solver(s).available()[0]})
     env_id = store.write_environment(env)
-    todo = _definable(todo, memory_mb)
+    todo, undefined = _split_definable(todo, memory_mb)
+    rows: list[dict[str, Any]] = []
+    for spec, status, why in [*unbuilt, *undefined]:
+        payload = failure_payload(spec, status, why, spec.timeout)
+        payload["row"].update(problem_family(spec.problem))
+        _store(payload, store, env_id, env)
+        rows.append(payload["row"])
+        if on_done:
+            on_done(payload["row"])
     built = precompile(todo, memory_mb)
     dask = backend.startswith("dask")
-    rows: list[dict[str, Any]] = []
     for phase in sorted({s.phase for s in todo}):
         # a Dask worker builds the problem itself, inside the run's clock: charge nothing here
         items = [_job_or_row(s, built[(s.problem, s.formulation)], _warm_data(store, s),
@@ -157,16 +176,22 @@ def execute_plan(todo: list[RunSpec], store: Store, jobs: int = 1,
             for k, v in meta.items():
                 if row.get(k) is None:
                     row[k] = v
-            row["env_id"] = env_id
-            row["git_commit"] = env["git_commit"]
-            row["host"] = env["host"]
-            t_w = time.perf_counter()
-            store.write_run(row, payload.get("trace", []))
-            row["harness_time"] = (row.get("harness_time") or 0.0) + time.perf_counter() - t_w
+            _store(payload, store, env_id, env)
             rows.append(row)
             if on_done:
                 on_done(row)
     return rows
+
+
+def _store(payload: dict[str, Any], store: Store, env_id: str, env: dict[str, Any]) -> None:
+    """Write one run's row and trace, stamped with the environment it ran in."""
+    row = payload["row"]
+    row["env_id"] = env_id
+    row["git_commit"] = env["git_commit"]
+    row["host"] = env["host"]
+    t_w = time.perf_counter()
+    store.write_run(row, payload.get("trace", []))
+    row["harness_time"] = (row.get("harness_time") or 0.0) + time.perf_counter() - t_w
 
 
 def _warm_data(store: Store, spec: RunSpec) -> dict[str, Any] | None:

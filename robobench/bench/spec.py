@@ -16,6 +16,10 @@ from robobench.bench.store import run_key
 from robobench.errors import BadInput
 
 STARTS = ("reference", "random", "warm")
+#: the problem digest of a run whose problem could not be defined within its limits: its row
+#: is stored under this marker, so a rerun with the same limits skips it and a larger limit
+#: (which defines the problem, hence a real digest) runs it
+UNDEFINED_DIGEST = "undefined"
 MPCC_HOMOTOPY = "relax-homotopy"
 
 
@@ -83,6 +87,17 @@ class RunSpec:
         d["problem_digest"] = problem_digest(self.problem)
         d["solver_version"] = solver_version(self.solver)
         return d
+
+    def mark_undefined(self) -> None:
+        """Key this run with :data:`UNDEFINED_DIGEST`: its problem has no definition to hash."""
+        from robobench.solvers import solver_version
+
+        d = asdict(self)
+        for k in ("timeout", "phase", "_key"):
+            d.pop(k)
+        d["problem_digest"] = UNDEFINED_DIGEST
+        d["solver_version"] = solver_version(self.solver)
+        self._key = run_key(d)
 
     @property
     def key(self) -> str:
