@@ -180,7 +180,10 @@ def test_random_convex_qp_first_order_inner(inner: str, seed: int, n: int, m: in
 
 
 @pytest.mark.parametrize("inner", [
-    pytest.param("lbfgsb", marks=pytest.mark.xfail(strict=True, reason=(
+    # not strict: the failure is at round-off level, so it depends on the machine's BLAS
+    # kernels (it failed on the CI machine of 2026-12-15 and passed here on 2026-12-21 with
+    # the same scipy 1.17.1)
+    pytest.param("lbfgsb", marks=pytest.mark.xfail(strict=False, reason=(
         "measured: pg stalls at ~7e-6, x error 1.5e-5 (> 1e-6): with mu = 1e5 the AL "
         "Hessian's condition ~1e6 puts the achievable decrease below the round-off of phi, "
         "so L-BFGS-B's line search ends ABNORMAL; 1 of 300 random QPs"))),
