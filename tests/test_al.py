@@ -303,9 +303,11 @@ def test_lsq_multipliers_respect_signs() -> None:
 
 def test_budgets_and_infeasibility() -> None:
     nlp = build_problem("hs071")
-    res, _ = solve(nlp, nlp.x0, max_iter=1)
+    # without the KKT Newton acceleration (which converges hs071 in the first outer
+    # iteration, test_kkt_newton_acceleration) one outer iteration is not enough
+    res, _ = solve(nlp, nlp.x0, max_iter=1, kkt_newton="off")
     assert res.status == Status.MAX_ITER and res.iterations == 1
-    res, _ = solve(nlp, nlp.x0, max_inner=1, max_iter=2)
+    res, _ = solve(nlp, nlp.x0, max_inner=1, max_iter=2, kkt_newton="off")
     assert res.status == Status.MAX_ITER and res.inner_iterations <= 2
     res, _ = solve(nlp, nlp.x0, max_time=0.0)
     assert res.status == Status.TIME_LIMIT
@@ -316,6 +318,26 @@ def test_budgets_and_infeasibility() -> None:
     res, ver = solve(bad, bad.x0)
     assert res.status == Status.INFEASIBLE, res.message
     assert not ver.verified
+
+
+def test_kkt_newton_acceleration() -> None:
+    """Newton on the KKT system from the AL's point (kkt_newton.py) ends hs071 in its first
+    outer iteration with a verified point, where the AL alone needs more; on cart-pole N = 25
+    it removes the drift at the noise floor (docs/al.md section 13): converged, fewer
+    gradients than without it."""
+    nlp = build_problem("hs071")
+    res, ver = solve(nlp, nlp.x0, max_iter=1)
+    assert_verified(res, ver)
+    assert res.status == Status.CONVERGED and res.iterations == 1
+    assert res.solver_specific["kkt_newton_steps"] >= 1
+    off, _ = solve(nlp, nlp.x0, kkt_newton="off")
+    assert off.iterations > 1 and off.solver_specific["kkt_newton_attempts"] == 0
+    cart = build_problem("cartpole-swingup")
+    on, ver = solve(cart, cart.x0)
+    assert_verified(on, ver)
+    assert on.status == Status.CONVERGED
+    base, _ = solve(cart, cart.x0, kkt_newton="off")
+    assert on.counters["n_grad"] < base.counters["n_grad"]
 
 
 def test_bad_options() -> None:

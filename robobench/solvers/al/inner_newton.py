@@ -27,7 +27,7 @@ Newton system of each iteration solved exactly:
 from __future__ import annotations
 
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from functools import partial
 
 import numpy as np
@@ -58,6 +58,10 @@ class NewtonInner(InnerSolver):
     NOISE_FACTOR = 100.0
     #: consecutive round-off-level iterations without progress before the solve stalls
     MAX_NOISE = 5
+    #: slow convergence, which calls the outer loop's KKT Newton probe: the projected
+    #: gradient fell by less than PROBE_RATE over the last PROBE_WINDOW iterations; probes
+    #: at least PROBE_GAP iterations apart
+    PROBE_RATE, PROBE_WINDOW, PROBE_GAP = 0.25, 3, 8
 
     def __init__(self, model: ALModel, hessian: str = "pd"):
         super().__init__(model)
@@ -74,6 +78,9 @@ class NewtonInner(InnerSolver):
         self._solve = None
         self._l, self._u = model.lbx, model.ubx
         self._aug: AugmentedSystem | None = None
+        #: the outer loop's KKT Newton probe (kkt_newton.py): called with x when this solve
+        #: converges slowly; a True return ends the solve with status "accelerated"
+        self.probe: Callable[[np.ndarray], bool] | None = None
         if not model.dense and model.m:
             nlp = model.nlp
             self._aug = AugmentedSystem(model.n, model.m, nlp.hess_rows, nlp.hess_cols,
@@ -227,6 +234,8 @@ class NewtonInner(InnerSolver):
         pgn = _amax(model.pg_vector(x, g))
         self.lm = 0.0  # a new subproblem (lam, mu): the floor is learned again
         it = noise = 0
+        history = [pgn]
+        last_probe = 0
         status = "max_inner"
         while True:
             if pgn <= omega:
@@ -259,6 +268,14 @@ class NewtonInner(InnerSolver):
             pgn = _amax(model.pg_vector(x, g))
             noise = noise + 1 if roundoff and pgn > 0.9 * pg_old else 0
             on_iter(x, pgn)
+            history.append(pgn)
+            if self.probe is not None and pgn > omega and it - last_probe >= self.PROBE_GAP \
+                    and len(history) > self.PROBE_WINDOW \
+                    and pgn > self.PROBE_RATE * history[-1 - self.PROBE_WINDOW]:
+                last_probe = it
+                if self.probe(x):
+                    status = "accelerated"
+                    break
             if noise >= self.MAX_NOISE and pgn > omega:
                 status = "stalled"
                 break

@@ -344,6 +344,15 @@ class ALModel:
         lam_x = self.pg_vector(x, p.grad) - p.grad
         return lam_g, lam_x
 
+    def multipliers_from(self, x: np.ndarray, y: np.ndarray, clip: float = 1e20
+                         ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`nlp_multipliers` for a given multiplier estimate ``y`` (AL sign) instead of
+        ``lam - mu r``: ``lam_g = -D y`` and ``lam_x`` the part of ``grad f - J'y`` that the
+        box absorbs (the KKT Newton acceleration's iterate, kkt_newton.py)."""
+        gf, J, _ = self.derivatives(x)
+        gl = gf - J.T @ y
+        return np.clip(-y * self.dg, -clip, clip), self.pg_vector(x, gl) - gl
+
     def model_multipliers(self, lam_g: np.ndarray) -> np.ndarray:
         """robobench-convention ``lam_g`` (of the unscaled NLP) -> the AL's ``lam`` (scaled)."""
         return -np.asarray(lam_g, float) / self.dg

@@ -39,6 +39,7 @@ import robobench
 from robobench.nlp import NLP
 from robobench.solvers.al import complementarity as comp
 from robobench.solvers.al.inner import INNER_SOLVERS, make_inner, preload
+from robobench.solvers.al.kkt_newton import KKTNewton
 from robobench.solvers.al.model import ALModel
 from robobench.solvers.al.penalty import PENALTY_RULES, make_rule
 from robobench.solvers.al.warm import WARM_MODES, initial_multipliers
@@ -113,6 +114,10 @@ class ALSolver(Solver):
                                   "transcriptions): solve the tightened problem of the "
                                   "identified branch from the AL's point "
                                   "(complementarity.py)"),
+        "kkt_newton": OptionSpec(str, "auto", "Newton acceleration on the KKT system from "
+                                 "the AL's point (kkt_newton.py, ALGENCAN's); auto = on with "
+                                 "inner=newton on problems without complementarity pairs",
+                                 ("auto", "on", "off")),
         "acceptable_tol": OptionSpec(float, 1e-6, "a run stopped by a budget or stall test "
                                      "within this feasibility and projected gradient is "
                                      "'acceptable'"),
@@ -158,6 +163,16 @@ class ALSolver(Solver):
                     ZeroDivisionError) as exc:
                 return Result(Status.ERROR, f"{type(exc).__name__}: {exc}", x,
                               trace=tracer.rows)
+
+    @staticmethod
+    def _accelerator(nlp: NLP, model: ALModel, opts: dict[str, Any]) -> KKTNewton | None:
+        """The KKT Newton acceleration of this run, or None (option ``kkt_newton``)."""
+        mode = opts["kkt_newton"]
+        if mode == "off" or not model.m:
+            return None
+        if mode == "auto" and (opts["inner"] != "newton" or nlp.meta.n_comp):
+            return None
+        return KKTNewton(model)
 
     @staticmethod
     def _large_start(nlp: NLP, opts: dict[str, Any]) -> bool:
@@ -292,6 +307,23 @@ class ALSolver(Solver):
         acc = float(opts["acceptable_tol"])
         lam = np.clip(lam, -rule.lam_max, rule.lam_max)
         model.set_multipliers(lam, mu)
+        accel = self._accelerator(nlp, model, opts)
+        #: the AL's KKT residual when the last acceleration attempt failed: the next attempt
+        #: waits until the AL has reduced it tenfold
+        accel_failed_at = math.inf
+        probed: list = []
+        if accel is not None and hasattr(inner, "probe"):
+            def probe(xp: np.ndarray) -> bool:
+                att = accel.attempt(xp, model.lam - model.mu * model.residual(xp), omega_star,
+                                    eta_star,
+                                    lambda xa: model.residual_norm_unscaled(xa) <= eta_star)
+                if verbose:
+                    print(f"al      probe: {att.steps} step(s), converged {att.converged} "
+                          f"({att.why})")
+                if att.converged:
+                    probed.append(att)
+                return att.converged
+            inner.probe = probe
 
         counts = {"inner": 0, "outer": 0}
 
@@ -315,6 +347,7 @@ class ALSolver(Solver):
         why = ""
         rn = pg = math.inf
         inner_status = ""
+        y_acc: np.ndarray | None = None
         for k in range(1, int(opts["max_iter"]) + 1):
             counts["outer"] = k
             model.set_multipliers(lam, mu)
@@ -340,6 +373,21 @@ class ALSolver(Solver):
                 why = f"||c-s|| {rn:.1e} <= {eta_star:g}, projected gradient {pg:.1e} <= " \
                       f"{omega_star:g}"
                 break
+            if probed or accel is not None and max(rn, pg) <= 0.1 * accel_failed_at:
+                att = probed[-1] if probed else accel.attempt(
+                    x, lam - mu * r, omega_star, eta_star,
+                    lambda xa: model.residual_norm_unscaled(xa) <= eta_star)
+                if verbose:
+                    print(f"al {k:4d}  kkt-newton: {att.steps} step(s), converged "
+                          f"{att.converged} ({att.why})")
+                if att.converged:
+                    x, y_acc = att.x, att.y
+                    rn, pg = att.feas, att.stat
+                    status = Status.CONVERGED
+                    why = f"{att.why}: ||c-s|| {rn:.1e} <= {eta_star:g}, projected " \
+                          f"gradient {pg:.1e} <= {omega_star:g}"
+                    break
+                accel_failed_at = max(rn, pg)
             merit = max(rn / eta_star, pg / omega_star)
             if merit < best_merit:
                 best_merit = merit
@@ -380,7 +428,10 @@ class ALSolver(Solver):
                 break
         else:
             status, why = Status.MAX_ITER, f"max_iter {opts['max_iter']} outer iterations"
-        if status == Status.CONVERGED or best is None:
+        if y_acc is not None:  # converged by the Newton acceleration: its multipliers
+            lam_g, lam_x = model.multipliers_from(x, y_acc, clip=rule.lam_max)
+            fx = model.f_value(x)
+        elif status == Status.CONVERGED or best is None:
             # the model still holds the last inner solve's (lam, mu): lam_g = -(lam - mu r)
             lam_g, lam_x = model.nlp_multipliers(x, clip=rule.lam_max)
             fx = model.f_value(x)
@@ -402,6 +453,8 @@ class ALSolver(Solver):
                              "factorizations": int(getattr(inner, "factorizations", 0)),
                              "regularized_steps": int(getattr(inner, "regularized", 0)),
                              "soc_steps": int(getattr(inner, "soc_steps", 0)),
+                             "kkt_newton_attempts": accel.attempts if accel else 0,
+                             "kkt_newton_steps": accel.steps if accel else 0,
                              "feas_final": float(rn), "pg_final": float(pg)},
         )
 
