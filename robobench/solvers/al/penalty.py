@@ -79,7 +79,7 @@ class NocedalWright(PenaltyRule):
 
     name = "nw"
     #: the initial penalty of Nocedal & Wright and LANCELOT (the solver's defaults for the
-    #: newton inner solver differ: solver.py ``NEWTON_SCHEDULE``)
+    #: newton inner solver differ: outer.py ``NEWTON_SCHEDULE``)
     DEFAULT_MU0 = 10.0
 
     def start(self, mu0: float, f0: float, infeas0: float) -> tuple[float, float, float]:

@@ -1,13 +1,14 @@
-"""robobench's own augmented Lagrangian solver ``al``: the adapter and the outer loop.
+"""robobench's own augmented Lagrangian solver ``al``: the adapter (options, restart, end game).
 
 Formulation (model.py): every row of g gets a slack ``lbg <= s <= ubg`` (fixed for equality
 rows), ``L_A(x, s; lam, mu) = f - lam'(c - s) + mu/2 ||c - s||^2``, bounds on x and s are kept
 by projection and never penalised, and the slacks are eliminated by the magic step
 ``s = P(c - lam/mu)``. Each outer iteration minimises L_A over the box with an inner solver
-(inner.py: ``tron``, ``active-set``, ``lbfgsb``, ``slsqp``) to ``||P(x - grad) - x|| <= omega_k``
-and then updates multipliers, penalty and tolerances by a rule (penalty.py: Nocedal & Wright's
-Algorithm 17.4 = LANCELOT, or ALGENCAN's). It stops when ``||c - s||_inf <= eta*`` and the
-projected gradient ``<= omega*``.
+(``newton`` by default, inner_newton.py; ``tron``, ``active-set``, ``lbfgsb``, ``slsqp``) to
+``||P(x - grad) - x|| <= omega_k`` and then updates multipliers, penalty and tolerances by a
+rule (penalty.py: Nocedal & Wright's Algorithm 17.4 = LANCELOT, or ALGENCAN's); the loop
+itself is outer.py, with the Newton acceleration on the KKT system of kkt_newton.py. It stops
+when ``||c - s||_inf <= eta*`` and the projected gradient ``<= omega*``.
 
 By default the rows are scaled by ``1 / max(1, ||J_i(x0)||_inf)`` (``scaling=rows``; model.py,
 docs/al.md section 1); convergence also checks the unscaled residual.
@@ -27,7 +28,6 @@ from __future__ import annotations
 
 import functools
 import hashlib
-import math
 import time
 from pathlib import Path
 from typing import Any
@@ -38,32 +38,19 @@ import scipy
 import robobench
 from robobench.nlp import NLP
 from robobench.solvers.al import complementarity as comp
-from robobench.solvers.al.inner import INNER_SOLVERS, make_inner, preload
-from robobench.solvers.al.kkt_newton import KKTNewton
+from robobench.solvers.al.inner import INNER_SOLVERS, preload
 from robobench.solvers.al.model import ALModel
-from robobench.solvers.al.penalty import PENALTY_RULES, make_rule
-from robobench.solvers.al.warm import WARM_MODES, initial_multipliers
+from robobench.solvers.al.outer import outer_loop
+from robobench.solvers.al.penalty import PENALTY_RULES
+from robobench.solvers.al.warm import WARM_MODES
 from robobench.solvers.base import OptionSpec, Result, Solver, Status, Tracer
 
 preload()
 
-#: consecutive outer iterations at the final tolerances without convergence before giving up
-FINAL_STALL = 20
-#: the nw schedule used with inner=newton when mu0, omega0, omega_factor are 0 (auto): a
-#: large initial penalty and loose subproblems (docs/al.md section 2 gives the evidence);
-#: the other inner solvers keep Nocedal & Wright's (10, 1/mu0, 1/mu)
-NEWTON_SCHEDULE = {"mu0": 1e4, "omega0": 1.0, "omega_factor": 0.1}
-#: ... except on problems with complementarity pairs, whose degenerate rows a large first
-#: penalty pins to the branch nearest the start (docs/al.md section 2: MacMPEC 32/35 solved
-#: with 1e4, 34/35 with 10)
-NEWTON_MU0_COMP = 10.0
 #: Nocedal & Wright's first penalty: the restart after an infeasible end (``_restart_small``)
 NW_MU0 = 10.0
 #: penalty increases without progress that end the large-start run (then the restart)
 LARGE_START_STALL = 3
-#: consecutive stalled inner solves at the final tolerances before giving up (an inner solver
-#: that cannot reduce the projected gradient further, e.g. L-BFGS-B's line search at round-off)
-FINAL_INNER_STALL = 3
 
 
 class ALSolver(Solver):
@@ -71,7 +58,8 @@ class ALSolver(Solver):
 
     name = "al"
     description = ("robobench's augmented Lagrangian: slacks + magic step, bound-constrained "
-                   "inner solver (TRON by default), LANCELOT / Nocedal-Wright outer loop")
+                   "inner solver (projected Newton by default), LANCELOT / Nocedal-Wright "
+                   "outer loop, Newton acceleration on the KKT system")
     accepts_duals = True
     options = {
         "inner": OptionSpec(str, "newton", "inner bound-constrained solver", INNER_SOLVERS),
@@ -148,7 +136,7 @@ class ALSolver(Solver):
                 large = self._large_start(nlp, opts)
                 first = {**opts, "stall_increases": min(int(opts["stall_increases"]),
                                                         LARGE_START_STALL)} if large else opts
-                res = self._outer(nlp, model, x, lam_g0, first, tracer, deadline,
+                res = outer_loop(nlp, model, x, lam_g0, first, tracer, deadline,
                                   omega_star, eta_star, verbose)
                 if res.status == Status.INFEASIBLE and large:
                     res = self._restart_small(nlp, x, lam_g0, opts, tracer, deadline,
@@ -163,16 +151,6 @@ class ALSolver(Solver):
                     ZeroDivisionError) as exc:
                 return Result(Status.ERROR, f"{type(exc).__name__}: {exc}", x,
                               trace=tracer.rows)
-
-    @staticmethod
-    def _accelerator(nlp: NLP, model: ALModel, opts: dict[str, Any]) -> KKTNewton | None:
-        """The KKT Newton acceleration of this run, or None (option ``kkt_newton``)."""
-        mode = opts["kkt_newton"]
-        if mode == "off" or not model.m:
-            return None
-        if mode == "auto" and (opts["inner"] != "newton" or nlp.meta.n_comp):
-            return None
-        return KKTNewton(model)
 
     @staticmethod
     def _large_start(nlp: NLP, opts: dict[str, Any]) -> bool:
@@ -190,7 +168,7 @@ class ALSolver(Solver):
         the violation (arm-ig, 6 of 50 random starts; with mu0 = 10 all six converge in 17-21
         gradients), while a small one lets the objective steer. Both runs' work is counted."""
         self._restart_model = model = ALModel(nlp)
-        res = self._outer(nlp, model, model.project(x), lam_g0,
+        res = outer_loop(nlp, model, model.project(x), lam_g0,
                           {**opts, "mu0": NW_MU0}, tracer, deadline, omega_star, eta_star,
                           verbose)
         for i, row in enumerate(tracer.rows):
@@ -224,7 +202,7 @@ class ALSolver(Solver):
                 res.solver_specific["polish"] = {"comp_residual_before": before,
                                                  "skipped": f"start residual {start:.1e}"}
                 return res
-            pol = self._outer(nlp, model, x0, res.lam_g, popts, tracer, deadline,
+            pol = outer_loop(nlp, model, x0, res.lam_g, popts, tracer, deadline,
                               omega_star, eta_star, verbose)
         for i, row in enumerate(tracer.rows):  # one numbering over both runs
             row["iteration"] = i
@@ -278,186 +256,6 @@ class ALSolver(Solver):
                            f"KKT multipliers of the product rows); returned its point at "
                            f"min(G, H) ~ {comp.PATH_T:g}: ||g viol|| {viol:.1e}, "
                            f"stationarity {stat:.1e}"}
-
-    def _outer(self, nlp: NLP, model: ALModel, x: np.ndarray, lam_g0: np.ndarray | None,
-               opts: dict[str, Any], tracer: Tracer, deadline: float, omega_star: float,
-               eta_star: float, verbose: bool) -> Result:
-        model.set_scaling(x, opts["scaling"])
-        lam, warm_used = initial_multipliers(model, x, lam_g0, opts["warm"])
-        sched = {k: float(opts[k]) for k in NEWTON_SCHEDULE}
-        if opts["inner"] == "newton" and opts["penalty"] == "nw":
-            auto = {**NEWTON_SCHEDULE, "mu0": NEWTON_MU0_COMP} if nlp.meta.n_comp else \
-                NEWTON_SCHEDULE
-            sched = {k: v or auto[k] for k, v in sched.items()}
-        rule = make_rule(opts["penalty"], omega_star, eta_star, float(opts["lam_max"]),
-                         sched["omega0"], sched["omega_factor"])
-        mu, omega, eta = rule.start(sched["mu0"], model.f_value(x),
-                                    model.infeasibility_at(x))
-        if model.m == 0:  # nothing is penalised: one inner solve to the final tolerance
-            omega = rule.omega = omega_star
-        hessian = opts["hessian"]
-        if hessian == "auto":
-            hessian = "gn" if opts["inner"] == "newton" else "pd"
-        inner = make_inner(opts["inner"], model, precond=opts["precond"],
-                           direct=opts["direct"], hessian=hessian)
-        max_inner = int(opts["max_inner"])
-        newton = opts["inner"] == "newton"
-        mu_max = float(opts["mu_max"])
-        stall_limit = int(opts["stall_increases"])
-        acc = float(opts["acceptable_tol"])
-        lam = np.clip(lam, -rule.lam_max, rule.lam_max)
-        model.set_multipliers(lam, mu)
-        accel = self._accelerator(nlp, model, opts)
-        #: the AL's KKT residual when the last acceleration attempt failed: the next attempt
-        #: waits until the AL has reduced it tenfold
-        accel_failed_at = math.inf
-        probed: list = []
-        if accel is not None and hasattr(inner, "probe"):
-            def probe(xp: np.ndarray) -> bool:
-                att = accel.attempt(xp, model.lam - model.mu * model.residual(xp), omega_star,
-                                    eta_star,
-                                    lambda xa: model.residual_norm_unscaled(xa) <= eta_star)
-                if verbose:
-                    print(f"al      probe: {att.steps} step(s), converged {att.converged} "
-                          f"({att.why})")
-                if att.converged:
-                    probed.append(att)
-                return att.converged
-            inner.probe = probe
-
-        counts = {"inner": 0, "outer": 0}
-
-        def on_iter(xi: np.ndarray, pg: float) -> None:
-            counts["inner"] += 1
-            tracer.add(counts["inner"], model.f_value(xi), model.residual_norm(xi), pg,
-                       mu=model.mu, outer=counts["outer"])
-
-        tracer.add(0, model.f_value(x), model.residual_norm(x), model.pg_norm(x), mu=mu,
-                   outer=0)
-        cg_total = 0
-        increases = 0
-        stall = 0
-        final_stall = inner_stall = 0
-        best_r = math.inf
-        # the best iterate by max(||c-s||/eta*, pg/omega*): returned when the run does not
-        # converge, since multiplier updates after a stalled inner solve can only drift
-        best_merit = math.inf
-        best: tuple[np.ndarray, np.ndarray, np.ndarray, float, float, float] | None = None
-        status: Status | None = None
-        why = ""
-        rn = pg = math.inf
-        inner_status = ""
-        y_acc: np.ndarray | None = None
-        for k in range(1, int(opts["max_iter"]) + 1):
-            counts["outer"] = k
-            model.set_multipliers(lam, mu)
-            x, st = inner.solve(x, omega, max_inner, deadline, on_iter)
-            cg_total += st.cg_iterations
-            inner_status = st.status
-            r = model.residual(x)
-            rn = float(np.abs(r).max()) if r.size else 0.0
-            pg = st.pg
-            lam_fo = lam - mu * r  # first-order update; -lam_g in robobench's sign
-            if verbose:
-                print(f"al {k:4d}  f={model.f_value(x):+.8e}  |c-s|={rn:.2e}  pg={pg:.2e}  "
-                      f"mu={mu:.1e}  omega={omega:.1e}  eta={eta:.1e}  inner={st.iterations} "
-                      f"({st.status})")
-            if not (math.isfinite(rn) and math.isfinite(pg)):
-                status, why = Status.ERROR, "non-finite residual or gradient"
-                break
-            # with row scaling the rule works on D (c - s); convergence also needs the
-            # residual of the unscaled rows (D <= 1 only loosens it, by 1 / min D at most)
-            if rn <= eta_star and pg <= omega_star and \
-                    model.residual_norm_unscaled(x) <= eta_star:
-                status = Status.CONVERGED
-                why = f"||c-s|| {rn:.1e} <= {eta_star:g}, projected gradient {pg:.1e} <= " \
-                      f"{omega_star:g}"
-                break
-            if probed or accel is not None and max(rn, pg) <= 0.1 * accel_failed_at:
-                att = probed[-1] if probed else accel.attempt(
-                    x, lam - mu * r, omega_star, eta_star,
-                    lambda xa: model.residual_norm_unscaled(xa) <= eta_star)
-                if verbose:
-                    print(f"al {k:4d}  kkt-newton: {att.steps} step(s), converged "
-                          f"{att.converged} ({att.why})")
-                if att.converged:
-                    x, y_acc = att.x, att.y
-                    rn, pg = att.feas, att.stat
-                    status = Status.CONVERGED
-                    why = f"{att.why}: ||c-s|| {rn:.1e} <= {eta_star:g}, projected " \
-                          f"gradient {pg:.1e} <= {omega_star:g}"
-                    break
-                accel_failed_at = max(rn, pg)
-            merit = max(rn / eta_star, pg / omega_star)
-            if merit < best_merit:
-                best_merit = merit
-                best = (x.copy(), *model.nlp_multipliers(x, clip=rule.lam_max), rn, pg,
-                        model.f_value(x))
-            if st.status == "time_limit" or time.perf_counter() > deadline:
-                status, why = Status.TIME_LIMIT, f"max_time {opts['max_time']:g} s reached"
-                break
-            progress = rn < 0.99 * best_r
-            best_r = min(best_r, rn)
-            upd = rule.update(rn, lam, lam_fo)
-            lam, mu, omega, eta = upd.lam, upd.mu, upd.omega, upd.eta
-            if upd.increased:
-                increases += 1
-                stall = 0 if progress else stall + 1
-                if mu > mu_max:
-                    status, why = Status.INFEASIBLE, f"penalty {mu:.1e} > mu_max {mu_max:g} " \
-                                                     f"with ||c-s|| = {rn:.1e}"
-                    break
-                if stall >= stall_limit:
-                    status, why = Status.INFEASIBLE, f"{stall} penalty increases without " \
-                                                     f"progress (||c-s|| = {rn:.1e})"
-                    break
-            elif progress:
-                stall = 0
-            at_final = rule.at_final_tolerances()
-            final_stall = final_stall + 1 if at_final else 0
-            inner_stall = inner_stall + 1 if at_final and st.status == "stalled" else 0
-            # a stall at the final tolerances within acceptable_tol ends the run at once: the
-            # projected gradient is at the noise floor mu eps |J| of the multiplier estimate
-            # (cart-pole: 1e-8 to 1e-7 at mu = 1e6) and more outer iterations only drift
-            # (newton only: the scipy inner solvers stall earlier and sometimes recover)
-            noise_floor = inner_stall and rn <= acc and pg <= acc and newton
-            if final_stall >= FINAL_STALL or inner_stall >= FINAL_INNER_STALL or noise_floor:
-                detail = st.message or "no progress"
-                status, why = Status.MAX_ITER, f"stalled at the final tolerances " \
-                                               f"(inner: {st.status}, {detail})"
-                break
-        else:
-            status, why = Status.MAX_ITER, f"max_iter {opts['max_iter']} outer iterations"
-        if y_acc is not None:  # converged by the Newton acceleration: its multipliers
-            lam_g, lam_x = model.multipliers_from(x, y_acc, clip=rule.lam_max)
-            fx = model.f_value(x)
-        elif status == Status.CONVERGED or best is None:
-            # the model still holds the last inner solve's (lam, mu): lam_g = -(lam - mu r)
-            lam_g, lam_x = model.nlp_multipliers(x, clip=rule.lam_max)
-            fx = model.f_value(x)
-        else:
-            x, lam_g, lam_x, rn, pg, fx = best
-        if status in (Status.MAX_ITER, Status.INFEASIBLE) and rn <= acc and pg <= acc:
-            why = f"{why}; within acceptable_tol: ||c-s|| {rn:.1e}, projected gradient {pg:.1e}"
-            status = Status.ACCEPTABLE
-        message = f"{status.value}: {why}; {counts['outer']} outer / {counts['inner']} inner"
-        return Result(
-            status=status, message=message, x=x.copy(), lam_g=lam_g, lam_x=lam_x,
-            f=fx, iterations=counts["outer"], inner_iterations=counts["inner"],
-            cg_iterations=cg_total, trace=tracer.rows,
-            solver_specific={"inner": opts["inner"], "penalty": opts["penalty"],
-                             "warm": warm_used, "mu_final": float(mu),
-                             "penalty_increases": int(increases),
-                             "inner_status_last": inner_status,
-                             "direct_steps": int(getattr(inner, "direct_steps", 0)),
-                             "factorizations": int(getattr(inner, "factorizations", 0)),
-                             "regularized_steps": int(getattr(inner, "regularized", 0)),
-                             "soc_steps": int(getattr(inner, "soc_steps", 0)),
-                             "kkt_newton_attempts": accel.attempts if accel else 0,
-                             "kkt_newton_steps": accel.steps if accel else 0,
-                             "feas_final": float(rn), "pg_final": float(pg)},
-        )
-
 
 @functools.lru_cache(maxsize=1)
 def _source_digest() -> str:
