@@ -19,6 +19,12 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from typing import Any
 
+# the verifier's lazily imported parts, imported here in the driver so that the forked workers
+# inherit them: a first import inside every worker cost each run ~12 ms (arm-ig, verify in a
+# fresh fork: 17.5 ms, 5.5 ms with these preloaded)
+import robobench.kkt_mpcc  # noqa: F401
+import robobench.problems.mpcc  # noqa: F401
+import robobench.second_order  # noqa: F401
 from robobench.bench.construction import Built, build_all, problem_family
 from robobench.bench.environment import capture
 from robobench.bench.executor import DEFAULT_MEMORY_MB, Job, failure_payload, run_isolated
