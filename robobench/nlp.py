@@ -126,6 +126,13 @@ class ProblemDef:
     var_blocks: dict[str, np.ndarray] = field(default_factory=dict)
     #: free-form data a problem wants to keep for plots (times, frame names, ...)
     info: dict[str, Any] = field(default_factory=dict)
+    #: optional blocks repeated over the problem (robobench.nlp_elements.Element), which the
+    #: NLP differentiates locally: f, g, comp_G and comp_H above stay the whole problem, and
+    #: ``f_rest`` is the part of f that no element holds (None: 0)
+    elements: list[Any] = field(default_factory=list)
+    f_rest: Any = None
+    #: optional stage structure of an optimal-control problem (:class:`Stages`)
+    stages: Any = None
 
 
 @dataclass(frozen=True)
@@ -261,9 +268,10 @@ class NLP:
         self.comp_plain: list[tuple[int, int, int]] = []
         self.comp_side_rows: list[tuple[int, int]] = []
         if n_comp:
+            index_of = _symbol_index(x)
             for s_i, side in enumerate((G, H)):
                 for k in range(n_comp):
-                    j = _plain_variable_index(side[k], x)
+                    j = _plain_variable_index(side[k], x, index_of)
                     if j is not None:
                         lbx[j] = max(lbx[j], 0.0)
                         self.comp_plain.append((s_i, k, j))
@@ -287,30 +295,10 @@ class NLP:
         self.comp_form_rows: list[int] = list(range(self.comp_product_start,
                                                      self.comp_product_start + n_comp))
         if n_comp:
-            prod = G * H
-            if form_name == "product-eq":
-                rows.append(prod)
-                lbg += [0.0] * n_comp
-                ubg += [0.0] * n_comp
-            elif form_name == "product-ineq":
-                rows.append(prod)
-                lbg += [-INF] * n_comp
-                ubg += [0.0] * n_comp
-            elif form_name == "scholtes":
-                rows.append(prod - eps_sym)
-                lbg += [-INF] * n_comp
-                ubg += [0.0] * n_comp
-            elif form_name == "lin-fukushima":
-                rows.append(prod - eps_sym**2)
-                rows.append((G + eps_sym) * (H + eps_sym) - eps_sym**2)
-                lbg += [-INF] * n_comp + [0.0] * n_comp
-                ubg += [0.0] * n_comp + [INF] * n_comp
-            elif form_name == "fischer-burmeister":
-                # smoothed FB: phi = G + H - sqrt(G^2 + H^2 + 2 eps^2); phi=0 <=> G,H>=0, GH=eps^2.
-                # A floor of 1e-16 under the square root keeps the derivative finite at G=H=0.
-                rows.append(G + H - ca.sqrt(G**2 + H**2 + 2 * eps_sym**2 + 1e-16))
-                lbg += [0.0] * n_comp
-                ubg += [0.0] * n_comp
+            for expr, lo, hi in _formulation_rows(form_name, G, H, eps_sym):
+                rows.append(expr)
+                lbg += [lo] * n_comp
+                ubg += [hi] * n_comp
         gfull = ca.vertcat(*rows)
         m = gfull.numel()
         self.lbg = np.asarray(lbg, float)
@@ -325,22 +313,28 @@ class NLP:
         sigma = sym.sym("sigma")
         lam = sym.sym("lam_g", m)
         f = d.f
-        gradf = ca.gradient(f, x)
-        jac = ca.jacobian(gfull, x)
-        lag = sigma * f + (ca.dot(lam, gfull) if m else 0)
-        hess = ca.tril(ca.hessian(lag, x)[0])
+        if d.elements:
+            funs = self._element_derivatives(form_name, x, p, eps_sym, gfull, G, H, m0)
+        else:
+            lag = sigma * f + (ca.dot(lam, gfull) if m else 0)
+            funs = {"grad_f": ca.Function("grad_f", [x, pfull], [ca.gradient(f, x)]),
+                    "jac_g": ca.Function("jac_g", [x, pfull], [ca.jacobian(gfull, x)]),
+                    "hess_lag": ca.Function("hess_lag", [x, pfull, sigma, lam],
+                                            [ca.tril(ca.hessian(lag, x)[0])]),
+                    "comp_jac": ca.Function("comp_jac", [x, pfull],
+                                            [ca.jacobian(G, x), ca.jacobian(H, x)])}
         self._f = _Buffered(ca.Function("f", [x, pfull], [f]))
-        self._grad = _Buffered(ca.Function("grad_f", [x, pfull], [gradf]))
+        self._grad = _Buffered(funs["grad_f"])
         self._g = _Buffered(ca.Function("g", [x, pfull], [gfull]))
-        jac_fun = ca.Function("jac_g", [x, pfull], [jac])
+        jac_fun = funs["jac_g"]
         self._jac = _Buffered(jac_fun)
-        hess_fun = ca.Function("hess_lag", [x, pfull, sigma, lam], [hess])
+        hess_fun = funs["hess_lag"]
         self._hess = _Buffered(hess_fun)
         self.jac_rows, self.jac_cols = _triplets(jac_fun.sparsity_out(0))
         self.hess_rows, self.hess_cols = _triplets(hess_fun.sparsity_out(0))
         self._comp = _Buffered(ca.Function("comp", [x, pfull], [G, H]))
         # the pairs' Jacobians, for the MPCC's own stationarity test (kkt_mpcc.py)
-        comp_jac = ca.Function("comp_jac", [x, pfull], [ca.jacobian(G, x), ca.jacobian(H, x)])
+        comp_jac = funs["comp_jac"]
         self._comp_jac = _Buffered(comp_jac)
         self._comp_jac_pattern = [_triplets(comp_jac.sparsity_out(i)) for i in range(2)]
 
@@ -357,6 +351,24 @@ class NLP:
         if np.any(self.lbx > self.ubx) or np.any(self.lbg > self.ubg):
             raise ValueError(f"{d.name}: a lower bound exceeds its upper bound")
         self._rng_box = self._start_box()
+
+    def _element_derivatives(self, form_name: str, x: Any, p: Any, eps: Any, gfull: Any,
+                             G: Any, H: Any, m0: int) -> dict[str, Any]:
+        """Derivatives assembled from the definition's elements (robobench.nlp_elements):
+        the same numbers as differentiating the whole problem, built in a fraction of the
+        time."""
+        from robobench import nlp_elements as ne
+
+        d = self.definition
+        plain = {(s_i, k) for s_i, k, _ in self.comp_plain}
+        side_row = {sk: m0 + pos for pos, sk in enumerate(self.comp_side_rows)}
+        n_comp = G.numel()
+        el_rows = [ne.element_rows(
+            el, lambda s_i, k: (s_i, k) in plain, side_row,
+            lambda Gl, Hl: [e for e, _, _ in _formulation_rows(form_name, Gl, Hl, eps)],
+            n_comp, self.comp_product_start) for el in d.elements]
+        f_rest = d.f_rest if d.f_rest is not None else 0
+        return ne.derivative_functions(d.elements, el_rows, x, p, eps, f_rest, gfull, G, H)
 
     # ---------------------------------------------------------------- sizes
     @property
@@ -552,10 +564,41 @@ def _sym_from_lower(v: np.ndarray, r: np.ndarray, c: np.ndarray, n: int,
     return (L + U).tocsr()
 
 
-def _plain_variable_index(expr: Any, x: Any) -> int | None:
+def _formulation_rows(form_name: str, G: Any, H: Any, eps: Any) -> list[tuple[Any, float, float]]:
+    """The rows transcribing the pairs ``(G, H)`` by a formulation: blocks of len(G) rows, each
+    with its bounds, in the order they take in g."""
+    prod = G * H
+    if form_name == "product-eq":
+        return [(prod, 0.0, 0.0)]
+    if form_name == "product-ineq":
+        return [(prod, -INF, 0.0)]
+    if form_name == "scholtes":
+        return [(prod - eps, -INF, 0.0)]
+    if form_name == "lin-fukushima":
+        return [(prod - eps**2, -INF, 0.0),
+                ((G + eps) * (H + eps) - eps**2, 0.0, INF)]
+    if form_name == "fischer-burmeister":
+        # smoothed FB: phi = G + H - sqrt(G^2 + H^2 + 2 eps^2); phi=0 <=> G,H>=0, GH=eps^2.
+        # A floor of 1e-16 under the square root keeps the derivative finite at G=H=0.
+        return [(G + H - ca.sqrt(G**2 + H**2 + 2 * eps**2 + 1e-16), 0.0, 0.0)]
+    raise ValueError(f"unknown formulation {form_name!r}")
+
+
+def _symbol_index(x: Any) -> dict[int, int] | None:
+    """{element hash of x[j]: j} for an SX x of plain symbols (a lookup that costs nothing
+    against a Jacobian per pair side, 3 ms each at n = 9602), else None."""
+    if not isinstance(x, ca.SX) or not x.is_valid_input():
+        return None
+    return {x[j].element_hash(): j for j in range(x.numel())}
+
+
+def _plain_variable_index(expr: Any, x: Any, index_of: dict[int, int] | None = None
+                          ) -> int | None:
     """Index j if ``expr`` is exactly the decision variable x[j] (then G>=0 becomes a bound)."""
     if not (isinstance(expr, ca.SX) and expr.is_symbolic()):
         return None
+    if index_of is not None:
+        return index_of.get(expr.element_hash())
     cols = ca.jacobian(expr, x).sparsity().get_col()
     return int(cols[0]) if len(cols) == 1 else None
 

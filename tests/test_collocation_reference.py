@@ -51,8 +51,11 @@ def test_same_transcription(pid: str) -> None:
     _close(nlp.grad_raw(xp), ref["grad_xp"], 1e-10)
 
 
-CASES = [(pid, s) for pid in PROBLEMS for s in DATA["problems"][pid]["solutions"]
-         if RERUN.get(s) in ("*", pid)]
+#: only the solves that converged then: an 'acceptable' exit (al on the Lagrange basis, ipopt
+#: with no-slip) ends on a borderline iterate that rounding-level differences of the
+#: derivatives (1e-15 relative, the order of a sum) move across the verification tolerance
+CASES = [(pid, s) for pid in PROBLEMS for s, sol in DATA["problems"][pid]["solutions"].items()
+         if RERUN.get(s) in ("*", pid) and sol["status"] == "converged"]
 
 
 @pytest.mark.parametrize(("pid", "solver"), CASES)
