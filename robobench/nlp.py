@@ -131,7 +131,8 @@ class ProblemDef:
     #: ``f_rest`` is the part of f that no element holds (None: 0)
     elements: list[Any] = field(default_factory=list)
     f_rest: Any = None
-    #: optional stage structure of an optimal-control problem (:class:`Stages`)
+    #: optional stage structure of an optimal-control problem
+    #: (robobench.nlp_stages.StageSpec); the NLP checks it into ``NLP.stages``
     stages: Any = None
 
 
@@ -348,6 +349,15 @@ class NLP:
             nnz_jac=int(self.jac_rows.size), nnz_hess=int(self.hess_rows.size),
             params=tuple(sorted(d.params.items())), f_best=d.f_best,
         )
+        #: stage structure for OCP solvers (robobench.nlp_stages.Stages), or None; the
+        #: reason why a declared structure was refused in ``stages_reason``
+        self.stages: Any = None
+        self.stages_reason = "" if d.stages is None else "not derived"
+        if d.stages is not None:
+            from robobench.nlp_stages import derive_stages
+
+            self.stages, self.stages_reason = derive_stages(
+                d.stages, n, m, self.jac_rows, self.jac_cols, self.hess_rows, self.hess_cols)
         if np.any(self.lbx > self.ubx) or np.any(self.lbg > self.ubg):
             raise ValueError(f"{d.name}: a lower bound exceeds its upper bound")
         self._rng_box = self._start_box()

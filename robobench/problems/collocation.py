@@ -239,9 +239,6 @@ def transcribe(ocp: OCP, N: int, poly: str = "standard", *, at_grid: bool = Fals
         from robobench.problems.collocation_pointwise import transcribe_pointwise
 
         d = transcribe_pointwise(ocp, N, poly, **kw)
-    from robobench.problems.collocation_stages import attach_stages
-
-    attach_stages(d)
     return d
 
 

@@ -41,6 +41,7 @@ from robobench.problems.collocation_layout import (
     unit_param,
     var_blocks,
 )
+from robobench.problems.collocation_stages import stage_spec, w_by_interval
 
 if TYPE_CHECKING:
     from robobench.problems.collocation import OCP
@@ -309,6 +310,11 @@ def transcribe_blocks(ocp: OCP, N: int, poly: str = "standard", *, at_grid: bool
     qg = ocp.q_guess if ocp.q_guess is not None else (ocp.q0 if ocp.q0 is not None else 0.0)
     x0 = initial_guess(al, N, h, nq, nu, nw, B, qg, ocp.u_guess, ocp.w_guess)
     x0 = np.clip(x0, glob.lbx, glob.ubx)  # fixed variables (q0, prescribed forces)
+    gap = []
+    if N > 1:  # kind 0's local rows: dynamics (2 nq), continuity (2 nq), point rows
+        gap = [elements[0].g_rows[i, 2 * nq:4 * nq] for i in range(N - 1)]
+    stages = stage_spec(poly, al.state_idx, al.u_idx, w_by_interval(al.pts, al.w_idx, N), gap,
+                        bool(ocp.boundary_constraints))
     G = ca.vertcat(*G_parts) if G_parts else ca.SX(0, 1)
     H = ca.vertcat(*H_parts) if H_parts else ca.SX(0, 1)
     return ProblemDef(
@@ -318,7 +324,7 @@ def transcribe_blocks(ocp: OCP, N: int, poly: str = "standard", *, at_grid: bool
         x0=x0, p=ocp.p, p0=None if ocp.p0 is None else np.asarray(ocp.p0, float),
         comp_G=G if G.numel() else None, comp_H=H if H.numel() else None,
         var_blocks=var_blocks(al, poly, nw), info={"collocation": layout.to_dict()},
-        elements=elements, f_rest=f_rest)
+        elements=elements, f_rest=f_rest, stages=stages)
 
 
 def _tail_rows(ocp: OCP, rows: _LocalRows, glob: _Global, al: Allocation, layout: Any,

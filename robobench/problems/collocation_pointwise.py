@@ -15,6 +15,7 @@ import numpy as np
 
 from robobench.nlp import INF, ProblemDef, as_vector
 from robobench.problems.collocation_layout import COLLOCATION_S, NODES, Layout, basis_matrix
+from robobench.problems.collocation_stages import stage_spec, w_by_interval
 
 if TYPE_CHECKING:
     from robobench.problems.collocation import OCP
@@ -52,6 +53,9 @@ class _Rows:
         self.g.append(e)
         self.lb.append(lo)
         self.ub.append(hi)
+
+    def count(self) -> int:
+        return int(sum(e.numel() for e in self.g))
 
     def pair(self, G: Any, H: Any, name: str = "") -> None:
         G, H = _col(G), _col(H)
@@ -174,6 +178,7 @@ def transcribe_pointwise(ocp: OCP, N: int, poly: str = "standard", *, at_grid: b
     qw = 0.25 * h * gw
     f: Any = ca.SX(0)
 
+    gap: list[np.ndarray] = []
     pts_of: dict[int, list[int]] = {}
     for p, (k, _, _, _) in enumerate(pts):
         pts_of.setdefault(k, []).append(p)
@@ -188,8 +193,10 @@ def transcribe_pointwise(ocp: OCP, N: int, poly: str = "standard", *, at_grid: b
             rows.add(ak - rhs, 0.0, 0.0, "dynamics")
         # continuity of position and velocity into the next interval
         if k + 1 < N:
+            first = rows.count()
             rows.add(ev(k, h, 0) - ev(k + 1, 0.0, 0), 0.0, 0.0, "continuity q")
             rows.add(ev(k, h, 1) - ev(k + 1, 0.0, 1), 0.0, 0.0, "continuity qd")
+            gap.append(np.arange(first, rows.count()))
         # control bounds
         for s in range(2):
             for j in range(nu):
@@ -309,4 +316,6 @@ def transcribe_pointwise(ocp: OCP, N: int, poly: str = "standard", *, at_grid: b
         name=name, family=family, x=x, f=f, g=g, lbg=lbg, ubg=ubg, lbx=lbx, ubx=ubx, x0=x0,
         p=ocp.p, p0=None if ocp.p0 is None else np.asarray(ocp.p0, float),
         comp_G=comp_G, comp_H=comp_H, var_blocks=blocks,
-        info={"collocation": layout.to_dict()})
+        info={"collocation": layout.to_dict()},
+        stages=stage_spec(poly, state_idx, u_idx, w_by_interval(pts, w_idx, N), gap,
+                          bool(ocp.boundary_constraints)))

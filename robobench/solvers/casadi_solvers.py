@@ -47,8 +47,6 @@ from robobench.solvers.ipopt import (
     LINEAR_SOLVERS,
     WARM_CHOICES,
     WARM_DOC,
-    WARM_MU,
-    WARM_PUSH,
     ipopt_warm_options,
     resolve_warm,
 )
@@ -173,6 +171,39 @@ class _Built:
     recorder: Any
 
 
+@dataclass
+class Reorder:
+    """How a plugin sees the NLP when it needs another order (Fatrop's stage order): its x is
+    ``x[var]``, its g is ``row_scale * g[row]``; results are mapped back before any check."""
+
+    var: np.ndarray
+    row: np.ndarray
+    row_scale: np.ndarray
+
+    def to_plugin(self, args: dict[str, Any]) -> dict[str, Any]:
+        out = dict(args)
+        for k in ("x0", "lbx", "ubx", "lam_x0"):
+            if k in out:
+                out[k] = np.asarray(out[k], float)[self.var]
+        lo, hi = np.asarray(out["lbg"], float)[self.row], np.asarray(out["ubg"], float)[self.row]
+        neg = self.row_scale < 0
+        out["lbg"] = np.where(neg, -hi, lo)
+        out["ubg"] = np.where(neg, -lo, hi)
+        if "lam_g0" in out:
+            out["lam_g0"] = np.asarray(out["lam_g0"], float)[self.row] * self.row_scale
+        return out
+
+    def x_back(self, v: np.ndarray) -> np.ndarray:
+        out = np.empty_like(v)
+        out[self.var] = v
+        return out
+
+    def g_back(self, lam: np.ndarray) -> np.ndarray:
+        out = np.empty_like(lam)
+        out[self.row] = lam * self.row_scale
+        return out
+
+
 _CACHE: OrderedDict[tuple[str, int, str], _Built] = OrderedDict()
 
 
@@ -225,6 +256,10 @@ class CasadiSolver(Solver):
     def plugin_options(self, nlp: NLP, opts: dict[str, Any], warm: str) -> dict[str, Any]:
         raise NotImplementedError
 
+    def reorder(self, nlp: NLP, opts: dict[str, Any]) -> Reorder | None:
+        """The order the plugin needs (None: the NLP's own); called before plugin_options."""
+        return None
+
     def counters(self, stats: dict[str, Any]) -> dict[str, int]:
         """One-to-one mapping; plugins with combined functions override."""
         def c(k: str) -> int:
@@ -259,9 +294,10 @@ class CasadiSolver(Solver):
         return out
 
     # ------------------------------------------------------------------ driver
-    def _build(self, nlp: NLP, popts: dict[str, Any]) -> _Built:
+    def _build(self, nlp: NLP, popts: dict[str, Any], order: Reorder | None = None) -> _Built:
         ca = _casadi()
-        key = (self.plugin, id(nlp.sym_f), repr(sorted(popts.items())))
+        key = (self.plugin, id(nlp.sym_f), repr(sorted(popts.items())),
+               None if order is None else "reordered")
         hit = _CACHE.get(key)
         if hit is not None and hit.sym_f is nlp.sym_f:
             _CACHE.move_to_end(key)
@@ -271,6 +307,9 @@ class CasadiSolver(Solver):
         if rec is not None:
             full["iteration_callback"] = rec
         problem = {"x": nlp.sym_x, "p": nlp.sym_p, "f": nlp.sym_f, "g": nlp.sym_g}
+        if order is not None:
+            problem["x"] = nlp.sym_x[order.var.tolist()]
+            problem["g"] = nlp.sym_g[order.row.tolist()] * ca.DM(order.row_scale)
         solver = ca.nlpsol(f"robobench_{self.plugin}", self.plugin, problem, full)
         built = _Built(nlp.sym_f, solver, rec)
         _CACHE[key] = built
@@ -287,10 +326,11 @@ class CasadiSolver(Solver):
         if warm == "primal-dual" and not self.accepts_duals:
             warm = "primal"
         quiet = not opts["verbose"]
+        order = self.reorder(nlp, opts)
         popts = {"print_time": bool(opts["verbose"]), **self.plugin_options(nlp, opts, warm)}
         try:
             with _quiet(quiet):
-                built = self._build(nlp, popts)
+                built = self._build(nlp, popts, order)
         except Exception as exc:  # RuntimeError from casadi: bad option, unsupported problem
             return Result(Status.ERROR, f"{self.plugin} setup failed: {_short(exc)}", x0,
                           counters=self.counters({}), counting="plugin-stats")
@@ -300,6 +340,8 @@ class CasadiSolver(Solver):
         if warm == "primal-dual":
             args["lam_g0"] = np.zeros(nlp.m) if lam_g0 is None else np.asarray(lam_g0, float)
             args["lam_x0"] = np.zeros(nlp.n) if lam_x0 is None else np.asarray(lam_x0, float)
+        if order is not None:
+            args = order.to_plugin(args)
         rec = built.recorder
         if rec is not None:
             rec.reset(opts["max_time"])
@@ -335,6 +377,9 @@ class CasadiSolver(Solver):
         }
         specific.update(self.extra_specific(stats))
         iters = int(stats.get("iter_count", 0))
+        if sol is not None and order is not None:
+            sol = {"x": order.x_back(_vec(sol["x"])), "lam_x": order.x_back(_vec(sol["lam_x"])),
+                   "lam_g": order.g_back(_vec(sol["lam_g"])), "f": sol["f"]}
         if sol is None or not stats:
             x_out = _vec(sol["x"]) if sol is not None else x0
             return Result(Status.ERROR, f"{self.plugin} failed: {err}", x_out, wall_time=wall,
@@ -675,75 +720,8 @@ class CasadiAlpaqa(CasadiSolver):
                 "iterations_reported": False}
 
 
-# ------------------------------------------------------------------------------------------
-# fatrop
-# ------------------------------------------------------------------------------------------
-#: Fatrop's IpSolverReturnFlag (fatrop/ip_algorithm/ip_algorithm.hpp)
-FATROP_STATUS: dict[int, tuple[str, Status]] = {
-    0: ("Success", Status.CONVERGED),
-    1: ("MaxIterExceeded", Status.MAX_ITER),
-    2: ("StopAtAcceptablePoint", Status.ACCEPTABLE),
-    3: ("LocalInfeasibility", Status.INFEASIBLE),
-    4: ("LineSearchFailed", Status.ERROR),
-    5: ("ErrorInStepComputation", Status.ERROR),
-    6: ("Unknown", Status.ERROR),
-}
+# fatrop lives in its own module (stage structure); re-exported for the registry's path
+from robobench.solvers.casadi_fatrop import FATROP_STATUS, CasadiFatrop  # noqa: E402
 
-
-class CasadiFatrop(CasadiSolver):
-    """Fatrop (structure-exploiting interior point for optimal control) through CasADi.
-
-    Fatrop is built for OCP structure (stage-wise states, controls, dynamics). CasADi's
-    ``structure_detection = 'auto'`` needs the OCP's dynamics marked by an ``equality`` option
-    that a general NLP does not have, so this adapter uses the default (no detection): the whole
-    NLP is one stage (N = 0), which Fatrop solves as a dense-stage interior-point method. That
-    is correct but not what Fatrop is fast at; results on large problems say so.
-
-    Counting: one-to-one. Fatrop has no time limit and calls no iteration callback: max_time is
-    not enforced by the solver (the runner's wall-clock limit still applies) and the trace is
-    empty. It ignores lam_g0/lam_x0 (observed), so warm starts are primal only: 'primal' keeps
-    x0 near its bounds (bound_push/bound_frac 1e-9) and starts the barrier at mu_init 1e-6.
-    """
-
-    name: ClassVar[str] = "casadi-fatrop"
-    description: ClassVar[str] = "Fatrop through CasADi (whole NLP as one stage)"
-    plugin: ClassVar[str] = "fatrop"
-    accepts_duals: ClassVar[bool] = False
-    uses_callback: ClassVar[bool] = False
-    options: ClassVar[dict[str, OptionSpec]] = {
-        "warm": OptionSpec(str, "auto", WARM_PRIMAL_DOC, WARM_PRIMAL_CHOICES),
-        "mu_init": OptionSpec(float, 0.0, "initial barrier parameter; 0 = Fatrop's default, "
-                              "or 1e-6 for a primal warm start"),
-    }
-
-    @classmethod
-    def plugin_version(cls) -> str:
-        return _lib_version("fatrop")
-
-    def plugin_options(self, nlp: NLP, opts: dict[str, Any], warm: str) -> dict[str, Any]:
-        fat: dict[str, Any] = {"tol": opts["tol"], "max_iter": opts["max_iter"]}
-        if not opts["verbose"]:
-            fat["print_level"] = 0
-        if warm == "primal":
-            fat.update({"bound_push": WARM_PUSH, "bound_frac": WARM_PUSH, "mu_init": WARM_MU})
-        if opts["mu_init"] > 0:
-            fat["mu_init"] = opts["mu_init"]
-        return {"fatrop": fat}
-
-    def status(self, stats: dict[str, Any], opts: dict[str, Any], time_hit: bool,
-               wall: float) -> Status:
-        rs = stats.get("return_status")
-        if isinstance(rs, (int, np.integer)) and int(rs) in FATROP_STATUS:
-            return FATROP_STATUS[int(rs)][1]
-        return super().status(stats, opts, time_hit, wall)
-
-    def status_text(self, stats: dict[str, Any]) -> str:
-        rs = stats.get("return_status")
-        if isinstance(rs, (int, np.integer)):
-            return f"{FATROP_STATUS.get(int(rs), ('unknown flag', None))[0]} ({int(rs)})"
-        return str(rs or "")
-
-    def extra_specific(self, stats: dict[str, Any]) -> dict[str, Any]:
-        rs = stats.get("return_status")
-        return {"return_code": int(rs) if isinstance(rs, (int, np.integer)) else None,
-                "max_time_enforced": False, "stages": int(stats.get("N", -1)) + 1}
+__all__ = ["FATROP_STATUS", "CasadiAlpaqa", "CasadiFatrop", "CasadiIpopt", "CasadiSolver",
+           "CasadiSqpmethod", "CasadiUno"]
