@@ -8,7 +8,8 @@ a hang (timeout) or an exception into exactly one failed row. Nothing a child do
 the store or the other runs.
 
 Two budgets per run. The run's wall-clock limit (``spec.timeout``) covers building its problem
-(``Job.build_time``, the driver's one build charged to every run on it) and the solve; the
+(``Job.build_time``, the driver's one build charged to every run on it, plus the solver's
+``prepare`` done in the driver before the fork, e.g. a CasADi nlpsol) and the solve; the
 child sends the solver's payload as soon as the solve ends, and then the verification under its
 own budget (``verify_timeout``, VERIFY_TIMEOUT by default) that starts when the solve payload
 arrives. A verification that crashes or does not finish in time is stored as such: the solve's
@@ -29,7 +30,7 @@ from multiprocessing.connection import Connection, wait
 from typing import Any
 
 from robobench.bench.spec import RunSpec
-from robobench.bench.worker import base_row, execute
+from robobench.bench.worker import base_row, execute, prepare_for
 
 DEFAULT_MEMORY_MB = 8192
 #: seconds a run's verification may take after its solve (kkt.verify; its own budget)
@@ -174,6 +175,9 @@ def run_isolated(jobs: Iterable[Job], n_workers: int = 1, memory_mb: int = DEFAU
         while pending or running:
             while pending and len(running) < max(1, n_workers):
                 job = pending.pop()
+                # the solver's set-up (a CasADi nlpsol) in the driver, inherited by the fork;
+                # its seconds are charged to the run like the problem's construction
+                job.build_time += prepare_for(job.spec)
                 recv, send = ctx.Pipe(duplex=False)
                 shared = ctx.RawArray("d", 1 + len(LAST_ROW_FIELDS))
                 t0 = time.perf_counter()

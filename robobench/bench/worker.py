@@ -27,7 +27,7 @@ from robobench.kkt import Verification, verify
 from robobench.nlp import NLP, Counters
 from robobench.problems import build_problem
 from robobench.solvers import get_solver
-from robobench.solvers.base import Result, Status
+from robobench.solvers.base import Result, Solver, Status
 
 HOMOTOPY_EPS = tuple(10.0 ** -k for k in range(0, 9))  # 1, 0.1, ..., 1e-8
 
@@ -75,6 +75,20 @@ def build_for(spec: RunSpec) -> NLP:
     if spec.disturbance:
         nlp = nlp.disturb(spec.disturbance, spec.seed)
     return nlp
+
+
+def prepare_for(spec: RunSpec) -> float:
+    """The solver's :meth:`Solver.prepare` for a run, in the driver before the fork (its
+    set-up, e.g. a CasADi nlpsol, is then inherited by the run); seconds spent. A failure here
+    is left for the run itself to meet and report."""
+    t0 = time.perf_counter()
+    try:
+        cls = get_solver(spec.solver)
+        if cls.prepare is not Solver.prepare and cls.available()[0]:
+            cls().prepare(build_for(spec), solver_options(spec.options, spec.timeout))
+    except Exception:  # noqa: BLE001 - the run reports it, with its own limits
+        pass
+    return time.perf_counter() - t0
 
 
 def start_point(nlp: NLP, spec: RunSpec, warm: dict[str, Any] | None

@@ -151,6 +151,13 @@ class Solver:
             out[k] = specs[k].convert(k, v)
         return out
 
+    def prepare(self, nlp: NLP, options: Mapping[str, Any] | None = None) -> None:
+        """Do, ahead of the runs, the set-up a solve would do outside its timer (an adapter
+        that builds and caches a solver object per problem, e.g. CasADi's nlpsol, builds it
+        here). The harness calls it in the driver before forking a run, so that the runs
+        inherit it; the default does nothing. Must not change what a solve returns."""
+        return None
+
     def solve(self, nlp: NLP, x0: np.ndarray, lam_g0: np.ndarray | None = None,
               lam_x0: np.ndarray | None = None, options: Mapping[str, Any] | None = None
               ) -> Result:

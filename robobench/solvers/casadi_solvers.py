@@ -317,6 +317,21 @@ class CasadiSolver(Solver):
             _CACHE.popitem(last=False)
         return built
 
+    def prepare(self, nlp: NLP, options: dict[str, Any] | None = None) -> None:
+        """Build (and cache) the nlpsol a solve from a primal start with these options would
+        build: constructing it differentiates the problem (seconds at N = 200), which a
+        driver does once in the parent so that its forked runs find it built."""
+        if not self.available()[0]:
+            return
+        opts = self.check_options(options or {})
+        warm = resolve_warm(opts.get("warm", "none"), None, None)
+        if warm == "primal-dual" and not self.accepts_duals:
+            warm = "primal"
+        order = self.reorder(nlp, opts)
+        popts = {"print_time": bool(opts["verbose"]), **self.plugin_options(nlp, opts, warm)}
+        with _quiet(not opts["verbose"]):
+            self._build(nlp, popts, order)
+
     def _solve(self, nlp: NLP, x0: np.ndarray, lam_g0: np.ndarray | None,
                lam_x0: np.ndarray | None, opts: dict[str, Any]) -> Result:
         ok, why = self.available()
@@ -454,8 +469,9 @@ class CasadiIpopt(CasadiSolver):
         return _lib_version("ipopt")
 
     def plugin_options(self, nlp: NLP, opts: dict[str, Any], warm: str) -> dict[str, Any]:
+        # no max_wall_time: the iteration callback enforces max_time, so that the nlpsol built
+        # once per problem before the runs (prepare) serves runs with any time budget
         ip: dict[str, Any] = {"tol": opts["tol"], "max_iter": opts["max_iter"],
-                              "max_wall_time": opts["max_time"],
                               "print_level": 5 if opts["verbose"] else 0,
                               "hessian_approximation": opts["hessian"]}
         if not opts["verbose"]:
