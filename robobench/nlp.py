@@ -271,14 +271,16 @@ class NLP:
         if n_comp:
             index_of = _symbol_index(x)
             for s_i, side in enumerate((G, H)):
+                entries = ca.vertsplit(side) if isinstance(side, ca.SX) else [
+                    side[k] for k in range(n_comp)]
                 for k in range(n_comp):
-                    j = _plain_variable_index(side[k], x, index_of)
+                    j = _plain_variable_index(entries[k], x, index_of)
                     if j is not None:
                         lbx[j] = max(lbx[j], 0.0)
                         self.comp_plain.append((s_i, k, j))
                     else:
                         self.comp_side_rows.append((s_i, k))
-                        rows.append(side[k])
+                        rows.append(entries[k])
                         lbg.append(0.0)
                         ubg.append(INF)
         #: rows from here to m transcribe G*H (product, relaxation or smoothing rows); kkt.py
@@ -599,7 +601,7 @@ def _symbol_index(x: Any) -> dict[int, int] | None:
     against a Jacobian per pair side, 3 ms each at n = 9602), else None."""
     if not isinstance(x, ca.SX) or not x.is_valid_input():
         return None
-    return {x[j].element_hash(): j for j in range(x.numel())}
+    return {e.element_hash(): j for j, e in enumerate(ca.vertsplit(x))}
 
 
 def _plain_variable_index(expr: Any, x: Any, index_of: dict[int, int] | None = None

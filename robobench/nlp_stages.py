@@ -96,12 +96,18 @@ def derive_stages(spec: StageSpec, n: int, m: int, jac_rows: np.ndarray, jac_col
     np.minimum.at(row_stage_min, jac_rows, stage_of[jac_cols])
     np.maximum.at(row_stage_max, jac_rows, stage_of[jac_cols])
     is_gap = np.zeros(m, bool)
+    gap_of = np.full(m, -1, np.int64)
+    for k, rows in enumerate(spec.gap):
+        gap_of[np.asarray(rows, np.int64)] = k
+    order = np.argsort(gap_of[jac_rows], kind="stable")
+    bounds = np.searchsorted(gap_of[jac_rows][order], np.arange(-1, K))
     for k, rows in enumerate(spec.gap):
         rows = np.asarray(rows, np.int64)
         if rows.size != spec.x[k + 1].size:
             return None, f"stage {k}: {rows.size} gap rows for {spec.x[k + 1].size} states"
         is_gap[rows] = True
-        sel = np.isin(jac_rows, rows)
+        sel = order[bounds[k + 1]:bounds[k + 2]] if k + 2 < bounds.size else order[
+            bounds[k + 1]:]
         r, c = jac_rows[sel], jac_cols[sel]
         nxt = stage_of[c] == k + 1
         if np.any((stage_of[c] != k) & ~nxt):

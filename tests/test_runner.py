@@ -219,7 +219,8 @@ def test_the_wall_clock_limit_interrupts_a_real_casadi_build():
     from robobench.bench.construction import DEFINITION_SECONDS, build_one
     from robobench.problems.registry import problem_definition
 
-    problem = "cartpole-swingup:N=400"
+    # (cartpole-swingup:N=400 compiles in 0.2 s since the mapped collocation, issue 12)
+    problem = "arm-two-walls:N=1000"
     problem_definition(problem)  # the definition (plan's part) is done: time the compilation
     DEFINITION_SECONDS.pop(problem, None)
     b = build_one(problem, "product-eq", 0.5, 0)
