@@ -208,7 +208,7 @@ ROBOT_PARAM = ParamSpec(str, "lwr4", "7-DoF arm", choices=("lwr4", "panda"))
 
 @register_problem("arm-reach", "traj", params={
     "robot": ROBOT_PARAM,
-    "N": ParamSpec(int, 10, "collocation intervals", low=1, high=500),
+    "N": ParamSpec(int, 10, "collocation intervals", low=1, high=1000),
     "T": ParamSpec(float, 1.0, "horizon (s)", low=0.1, high=20.0),
     "poly": POLY_PARAM,
 }, tags=("trajectory", "same-optimum", "scaling"))

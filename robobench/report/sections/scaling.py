@@ -1,6 +1,7 @@
 """Scaling: wall time, iterations and time per iteration against the number of collocation
-intervals N (log-log), with fitted slopes. Runs of the ``scaling`` study, and of problems
-tagged ``scaling`` at several N in any study."""
+intervals N (log-log), with fitted slopes, and the evaluation floor (the time in derivative
+evaluations alone, store column eval_time, dotted) with its share of the solve. Runs of the
+``scaling`` study, and of problems tagged ``scaling`` at several N in any study."""
 
 from __future__ import annotations
 
@@ -23,6 +24,11 @@ def _slope_text(s: float) -> str:
     return "—" if not np.isfinite(s) else f"{s + 0.0:.2f}".replace("-0.00", "0.00")
 
 
+def _share_text(v: float) -> str:
+    """An evaluation share as a percentage ('—' where not measured)."""
+    return "—" if not np.isfinite(v) else f"{100 * v:.0f} %"
+
+
 def _fit_slope(ns: np.ndarray, vals: np.ndarray) -> float:
     """Least-squares slope of log(value) against log(N) (NaN with fewer than two points)."""
     ok = np.isfinite(ns) & np.isfinite(vals) & (ns > 0) & (vals > 0)
@@ -39,12 +45,17 @@ def scaling_table(df: pd.DataFrame) -> pd.DataFrame:
     for (base, form, cfg, n), g in df.groupby(["base", "formulation", "config", "N"]):
         ok = g[g["solved"]]
         use = ok if len(ok) else g
+        ev = pd.to_numeric(use["eval_time"], errors="coerce") if "eval_time" in use \
+            else pd.Series(np.nan, index=use.index)
         rows.append((base, form, cfg, n, int(len(ok)), int(len(g)), bool(len(ok)),
                      float(use["wall_time"].median()), float(use["iters"].median()),
-                     float((use["wall_time"] / use["iters"]).median())))
+                     float((use["wall_time"] / use["iters"]).median()),
+                     float(ev.median()) if ev.notna().any() else math.nan,
+                     float((ev / use["wall_time"]).median()) if ev.notna().any()
+                     else math.nan))
     return pd.DataFrame(rows, columns=["problem", "formulation", "config", "N", "solved",
                                        "runs", "from_solved", "wall_time", "iterations",
-                                       "time_per_iteration"])
+                                       "time_per_iteration", "eval_time", "eval_share"])
 
 
 def section_scaling(ctx: ReportContext) -> str | None:
@@ -90,8 +101,19 @@ def section_scaling(ctx: ReportContext) -> str | None:
             ax.plot(ns[~full], vs[~full], markers.get(base, "o"), color=color, ms=5,
                     mfc="white")
             s.append(_fit_slope(ns, vs))
+        # the evaluation floor: the time the solver spent in derivative evaluations alone
+        ev = g["eval_time"].to_numpy(float)
+        has_ev = np.isfinite(ev) & (ev > 0)
+        if has_ev.any():
+            ns = g["N"].to_numpy(float)
+            axes[0].plot(ns[has_ev], ev[has_ev], ls=":", color=color, lw=1.1)
+            per = ev / g["iterations"].to_numpy(float)
+            axes[2].plot(ns[has_ev], per[has_ev], ls=":", color=color, lw=1.1)
+        s.append(_fit_slope(g["N"].to_numpy(float), ev))
+        share = g["eval_share"].to_numpy(float)
         slopes.append((short_problem(base), form, cfg,
                        ", ".join(f"{int(n)}" for n in g["N"]), *s,
+                       _share_text(share[-1]) if share.size else "—",
                        f"{int(g['solved'].sum())}/{int(g['runs'].sum())}"))
         handles.append(Line2D([], [], color=color, ls=styles.get(base, "-"),
                               marker=markers.get(base, "o"), label=F._short(label, 60)))
@@ -109,25 +131,33 @@ def section_scaling(ctx: ReportContext) -> str | None:
         ax.set_ylabel(lab, fontsize=8)
         ax.grid(alpha=0.3, which="both")
         ax.set_title(lab, fontsize=9)
+    if tab["eval_time"].notna().any():
+        handles.append(Line2D([], [], color="#555555", ls=":",
+                              label="evaluations alone (f, grad, g, jac, hess)"))
     fig.legend(handles=handles, loc="outside lower center", ncols=min(3, len(handles)),
                fontsize=7.5, frameon=False)
     slope_df = pd.DataFrame(slopes, columns=["problem", "formulation", "config", "N values",
                                              "slope wall time", "slope iterations",
-                                             "slope time/iteration", "solved"])
+                                             "slope time/iteration", "slope evaluations",
+                                             "evaluation share at largest N", "solved"])
     fits = "; ".join(f"{c} on {p}: time/iteration ∝ N^{_slope_text(s)}"
-                     for p, _, c, _, _, _, s, _ in slopes[:8])
+                     for p, _, c, _, _, _, s, _, _, _ in slopes[:8])
     more = f" (and {len(slopes) - 8} more in the table)" if len(slopes) > 8 else ""
     cap = (f"Cost against the number of collocation intervals N (log-log), one line per "
            f"solver config (colour) and problem (marker, line style): median wall time, "
            f"median iterations (for the augmented Lagrangian its inner iterations, each of "
            f"which solves a linear system) and median time per iteration over solved runs; "
-           f"hollow markers: no run solved at that N (median over all its runs). Fitted "
+           f"hollow markers: no run solved at that N (median over all its runs). Dotted: "
+           f"the same solver's time in derivative evaluations alone (store column "
+           f"eval_time; absent where a solver does not report it), the floor under its "
+           f"total and per-iteration time. Fitted "
            f"slopes of time per iteration (1: linear in N, the banded collocation Jacobian): "
            f"{fits}{more}.")
     n_runs = int(tab["runs"].sum())
     body = ctx.figure(fig, "scaling", cap, n_runs)
     disp = slope_df.copy()
-    for c in ("slope wall time", "slope iterations", "slope time/iteration"):
+    for c in ("slope wall time", "slope iterations", "slope time/iteration",
+              "slope evaluations"):
         disp[c] = [_slope_text(v) for v in disp[c]]
     body += ctx.table(disp, "Least-squares slopes of log(metric) against log(N) per group "
                       "(medians at each N as in the figure).", csv_name="scaling-slopes",
@@ -136,6 +166,8 @@ def section_scaling(ctx: ReportContext) -> str | None:
     disp_t["wall_time"] = [T.fmt_time(v) for v in tab["wall_time"]]
     disp_t["time_per_iteration"] = [T.fmt_time(v) for v in tab["time_per_iteration"]]
     disp_t["iterations"] = [T.fmt_count(v) for v in tab["iterations"]]
+    disp_t["eval_time"] = [T.fmt_time(v) if np.isfinite(v) else "—" for v in tab["eval_time"]]
+    disp_t["eval_share"] = [_share_text(v) for v in tab["eval_share"]]
     disp_t["N"] = [f"{int(n)}" for n in tab["N"]]
     disp_t["problem"] = [short_problem(p) for p in tab["problem"]]
     body += ctx.table(disp_t.drop(columns="from_solved"), "Medians per group and N.",
