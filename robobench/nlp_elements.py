@@ -28,6 +28,8 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from robobench import nlp_jit
+
 
 @dataclass
 class Element:
@@ -155,6 +157,8 @@ def derivative_functions(elements: Sequence[Element], el_rows: Sequence[ElementR
         jac_fun = ca.Function("element_jac", [z, el.d, p, eps], [_nz(J)])
         hess_fun = ca.Function("element_hess", [z, el.d, p, eps, sig, lam_l], [_nz(Hl)])
         pairs = ca.Function("element_comp_jac", [z, el.d, p, eps], [_nz(JG), _nz(JH)])
+        grad_fun, jac_fun, hess_fun, pairs = (nlp_jit.compiled(f) for f in (
+            grad_fun, jac_fun, hess_fun, pairs))
         r3 = pairs.map(cnt, "serial")(*args)
         res = [grad_fun.map(cnt, "serial")(*args), jac_fun.map(cnt, "serial")(*args),
                hess_fun.map(cnt, "serial")(*args, ca.repmat(SIG, 1, cnt), Lm), r3[0], r3[1]]

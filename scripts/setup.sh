@@ -20,6 +20,18 @@ if ! have_ipopt; then
   fi
 fi
 
+# a C compiler for the optional JIT of the collocation's stage functions (ROBOBENCH_JIT=1,
+# robobench/nlp_jit.py); without one, JIT requests fall back to interpreted evaluation
+if ! command -v "${CC:-gcc}" >/dev/null 2>&1; then
+  if command -v apt-get >/dev/null 2>&1 && [ "$(id -u)" = "0" ]; then
+    echo "setup: installing gcc (for ROBOBENCH_JIT)"
+    export DEBIAN_FRONTEND=noninteractive
+    apt-get install -y -qq gcc >/dev/null || echo "setup: gcc install failed; JIT unavailable"
+  else
+    echo "setup: no C compiler and no root/apt: ROBOBENCH_JIT will evaluate interpreted"
+  fi
+fi
+
 if [ ! -x .venv/bin/python ]; then
   "$PY" -m venv .venv
 fi
