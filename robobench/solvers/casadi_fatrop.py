@@ -40,7 +40,7 @@ import numpy as np
 from robobench.errors import BadInput
 from robobench.nlp import NLP
 from robobench.solvers.base import OptionSpec, Status
-from robobench.solvers.casadi_solvers import (
+from robobench.solvers.casadi_base import (
     WARM_PRIMAL_CHOICES,
     WARM_PRIMAL_DOC,
     CasadiSolver,
