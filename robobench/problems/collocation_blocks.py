@@ -235,8 +235,9 @@ def transcribe_blocks(ocp: OCP, N: int, poly: str = "standard", *, at_grid: bool
     try:
         kinds = ([_interval_kind(ctx, list(range(N - 1)), False)] if N > 1 else [])
         kinds.append(_interval_kind(ctx, [N - 1], True))
-    except (TypeError, RuntimeError, NotImplementedError):
-        return None  # a callable that needs a numeric time: the caller falls back
+    except Exception:  # noqa: BLE001 - a callable that needs a numeric time (or a real
+        # error in the model, which the point-by-point construction then raises itself)
+        return None
 
     x = ca.SX.sym("x", al.n)
     p = ocp.p if ocp.p is not None else ca.SX(0, 1)
