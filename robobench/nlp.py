@@ -15,6 +15,19 @@ Every public evaluator bumps one field of :class:`Counters`; the runner resets t
 solve. "Gradient evaluations", the study's metric, is ``n_grad``. Verification (kkt.py) uses the
 ``*_raw`` evaluators, which do not count, so checking a point never inflates a solver's numbers.
 
+Optional structure, for problems that have it (others are unchanged):
+
+- ``ProblemDef.elements`` (:mod:`robobench.nlp_elements`): blocks of expressions repeated at
+  many places (the collocation's intervals). The NLP differentiates each block once in its local
+  variables, maps the derivative Functions over the places and scatters the nonzeros into the
+  global patterns, instead of differentiating the whole graph: the same numbers, built in time
+  that grows with the block, not with the whole problem.
+- ``ProblemDef.stages`` (:class:`robobench.nlp_stages.StageSpec`), checked against the
+  compiled sparsity into ``NLP.stages`` (:class:`robobench.nlp_stages.Stages`): per stage the
+  state at the grid point, the other variables, the rows closing the gap to the next stage and
+  the rows of the stage; ordered stage by stage. None (with ``NLP.stages_reason``) where the
+  problem declares none or the declaration does not hold.
+
 Sign convention for multipliers (CasADi's, used everywhere in robobench)::
 
     L = f + lam_g' g + lam_x' x,   lam > 0 where an upper bound is active, < 0 at a lower bound.
