@@ -25,10 +25,12 @@ estimate, AL sign: the Lagrangian is ``f - y'c``):
   with the AL's own quasi-definite factorization (augmented.py, qdldl's LDL' with the
   inertia count; ``eps = min(1/mu, 1e-8)`` handles dependent rows) and IPOPT's inertia
   correction on ``delta`` when the reduced Hessian is not positive definite;
+- an active inequality whose multiplier would change sign leaves the active set and the step
+  is solved again (up to SIGN_FIXES times);
 - the step is kept while the KKT residual ``E = max(feasibility, ||x - P(x - grad L)||)``
   falls by at least ``CONTRACTION`` per step (fast local convergence); when ``E`` reaches the
-  final tolerances the run converges there. A step that does not contract, a multiplier of an
-  active inequality row with the wrong sign, or a failed factorization ends the attempt: the
+  final tolerances the run converges there. A step that does not contract, multipliers that
+  keep changing sign, or a failed factorization ends the attempt: the
   AL resumes from its own point, and the attempt cost only its evaluations.
 
 Problems with complementarity pairs are left to the complementarity end game
@@ -62,6 +64,8 @@ DELTA0, KAPPA, DELTA_MAX = 1e-8, 10.0, 1e4
 #: the shift of the "unshifted" factorization (as inner_newton's DELTA_TINY: an exact zero
 #: pivot breaks LDL' without pivoting; iterative refinement removes it from the step)
 TINY = 1e-9
+#: re-solves of one step after dropping inequality rows whose multiplier changed sign
+SIGN_FIXES = 3
 #: epsilon-active set of the bounds
 EPS_ACTIVE = 1e-3
 
@@ -145,16 +149,25 @@ class KKTNewton:
             l, u = model.lbx, model.ubx
             binding = ((x - l <= eps) & (gl > 0)) | ((u - x <= eps) & (gl < 0))
             free = ~binding
-            step = self._solve(x, y, gl, c - t, free, active, eps_c)
-            if step is None:
+            for _ in range(SIGN_FIXES + 1):
+                step = self._solve(x, y, gl, c - t, free, active, eps_c)
+                if step is None:
+                    return Attempt(best.x, best.y, best.feas, best.stat, best.steps, False,
+                                   "no factorization with the right inertia")
+                dx, w = step
+                yn = np.where(active, y - w, 0.0)
+                wrong = self._wrong_signs(t, yn, active)
+                if not wrong.any():
+                    break
+                # an active inequality whose multiplier would change sign leaves the active
+                # set (primal-dual active-set step, Hintermüller, Ito & Kunisch 2002)
+                active = active & ~wrong
+                y = np.where(active, y, 0.0)
+                gl = self.residuals(x, y)[2]  # x's derivatives are cached: no evaluation
+            else:
                 return Attempt(best.x, best.y, best.feas, best.stat, best.steps, False,
-                               "no factorization with the right inertia")
-            dx, w = step
+                               "inequality multipliers kept changing sign")
             xn = model.project(x + dx)
-            yn = np.where(active, y - w, 0.0)
-            if not self._signs_ok(t, yn, active):
-                return Attempt(best.x, best.y, best.feas, best.stat, best.steps, False,
-                               "an inequality multiplier changed sign")
             feas_n, stat_n, gl_n, active_n = self.residuals(xn, yn)
             e_n = max(feas_n, stat_n)
             if not math.isfinite(e_n):
@@ -184,20 +197,20 @@ class KKTNewton:
         return Attempt(best.x, best.y, best.feas, best.stat, best.steps, False,
                        f"{MAX_STEPS} steps without reaching the tolerances")
 
-    def _signs_ok(self, t: np.ndarray, y: np.ndarray, active: np.ndarray) -> bool:
-        """Each active inequality row's multiplier has the sign of the bound it is held at
-        (AL sign: ``y >= 0`` at a lower bound, ``<= 0`` at an upper one), up to round-off. A
-        row whose multiplier flips should leave the active set, which the AL decides."""
+    def _wrong_signs(self, t: np.ndarray, y: np.ndarray, active: np.ndarray) -> np.ndarray:
+        """Active inequality rows whose multiplier has the wrong sign for the bound they are
+        held at (AL sign: ``y >= 0`` at a lower bound, ``<= 0`` at an upper one), beyond
+        round-off; non-finite multipliers count as wrong everywhere."""
         model = self.model
         if not np.all(np.isfinite(y)):
-            return False
+            return active.copy()
         ineq = active & (model.lbg < model.ubg)
         if not ineq.any():
-            return True
+            return np.zeros_like(active)
         tol = 1e-10 * max(1.0, float(np.abs(y).max()))
         at_lo = ineq & (t == model.lbg)
         at_up = ineq & ~at_lo
-        return bool(np.all(y[at_lo] >= -tol) and np.all(y[at_up] <= tol))
+        return (at_lo & (y < -tol)) | (at_up & (y > tol))
 
     def _minimizer_inertia(self, x: np.ndarray, y: np.ndarray, active: np.ndarray,
                            eps_c: float) -> bool:
