@@ -279,11 +279,22 @@ def suite(name: str, timeout: float | None, dry_run: bool, only_solvers: tuple[s
 @click.option("--out", default="reports", show_default=True, help="report directory")
 @guarded
 def report(results: str, out: str) -> None:
-    """Write reports/index.html (self-contained) and the figures from the store."""
-    from robobench.report.build import build_report
+    """Write reports/index.html (self-contained) and the figures from the store.
 
-    path = build_report(results, out)
-    click.echo(f"report written to {path}")
+    Exits 1 (after writing everything it can) when a section could not be drawn or a store
+    fragment could not be read; both are listed on stderr and at the top of the page."""
+    from robobench.report.build import write_report
+
+    res = write_report(results, out)
+    for path, why in res.unreadable:
+        click.echo(f"warning: skipped unreadable fragment {path}: {why}", err=True)
+    for msg in res.failed:
+        click.echo(f"error: {msg}", err=True)
+    click.echo(f"report written to {res.index}")
+    if not res.complete:
+        click.echo(f"report incomplete: {len(res.failed)} section(s) failed, "
+                   f"{len(res.unreadable)} unreadable fragment(s)", err=True)
+        sys.exit(1)
 
 
 @main.command("list")

@@ -7,15 +7,19 @@ augmented Lagrangian, warm-start strategies, MPCC formulations, trajectories, ro
 scaling, validation, anything another module registers) and the environment last.
 
 A section that finds no matching rows prints one line saying so; a section that raises is
-reported in a warning box and the rest of the report is still written (``strict=True``
-re-raises, for tests). The report never runs a solver and never builds an NLP: everything
-comes from the store.
+shown as an error box in its place (naming the section and the reason), listed again at the
+top of the page, and the rest of the report is still written (``strict=True`` re-raises, for
+tests). Unreadable store fragments are counted and listed at the top. :func:`write_report`
+returns both lists so that ``robobench report`` exits 1 when either is non-empty: a report
+that hides a failure must not look complete. The report never runs a solver and never builds
+an NLP: everything comes from the store.
 """
 
 from __future__ import annotations
 
 import datetime as _dt
 from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from robobench.bench.store import Store
@@ -28,7 +32,21 @@ from robobench.report.registry import get_section, register_section, registered_
 from robobench.report.sections.overview import section_overview
 from robobench.report.sections.study import study_sections
 
-__all__ = ["ReportContext", "build_report", "register_section", "registered_sections"]
+__all__ = ["ReportContext", "ReportOutcome", "build_report", "register_section",
+           "registered_sections", "write_report"]
+
+
+@dataclass
+class ReportOutcome:
+    """What a build wrote and what it could not: the CLI's exit code comes from here."""
+
+    index: Path
+    failed: list[str] = field(default_factory=list)  # "section 'X' failed: Type: reason"
+    unreadable: list[tuple[str, str]] = field(default_factory=list)  # (fragment, reason)
+
+    @property
+    def complete(self) -> bool:
+        return not self.failed and not self.unreadable
 
 
 def _clean_previous(out_dir: Path) -> None:
@@ -51,7 +69,7 @@ def _run_section(ctx: ReportContext, title: str, fn: Callable[[ReportContext], s
             raise
         msg = f"section {title!r} failed: {type(exc).__name__}: {exc}".splitlines()[0]
         ctx.warnings.append(msg)
-        return H.warning_box("This section could not be drawn", [msg])
+        return H.error_box(f"This section ({title}) could not be drawn", [msg])
     return body if body else H.nodata(f"No runs in the store match this section ({title}).")
 
 
@@ -61,6 +79,15 @@ def _study_order(studies: Iterable[str]) -> list[str]:
 
 def build_report(results_dir: str | Path, out_dir: str | Path, *, strict: bool = False) -> Path:
     """Read the store at ``results_dir`` and write ``out_dir``/index.html; return its path.
+
+    :func:`write_report` does the work and also says which sections failed.
+    """
+    return write_report(results_dir, out_dir, strict=strict).index
+
+
+def write_report(results_dir: str | Path, out_dir: str | Path, *, strict: bool = False
+                 ) -> ReportOutcome:
+    """Read the store at ``results_dir`` and write ``out_dir``/index.html.
 
     Also writes every figure as figures/*.png and *.svg, the profile curves as figures/*.csv
     and the tables as tables/*.csv. Raises BadInput (one line) when there is no store or it
@@ -102,8 +129,8 @@ def build_report(results_dir: str | Path, out_dir: str | Path, *, strict: bool =
             msg = f"study {study!r} failed: {type(exc).__name__}: {exc}".splitlines()[0]
             ctx.warnings.append(msg)
             sections.append(H.PageSection(slug(f"study-{study}"), f"Study: {study}",
-                                          H.warning_box("This study could not be drawn",
-                                                        [msg])))
+                                          H.error_box(f"This study ({study}) could not be "
+                                                      f"drawn", [msg])))
     for name in registered_sections():
         s = get_section(name)
         sections.append(H.PageSection(slug(f"section-{name}"), s.title,
@@ -113,7 +140,8 @@ def build_report(results_dir: str | Path, out_dir: str | Path, *, strict: bool =
     preface = H.warning_box(
         f"{len(unreadable)} store fragment(s) could not be read and are left out",
         [f"{Path(f).parent.name}/{Path(f).name}: {reason}" for f, reason in unreadable])
-    preface += H.warning_box("Some sections failed", ctx.warnings)
+    preface += H.error_box(f"{len(ctx.warnings)} section(s) could not be drawn (the command "
+                           f"exits 1)", ctx.warnings)
     meta = (f"Generated {_dt.datetime.now().astimezone().isoformat(timespec='seconds')} from "
             f"{root} · {len(runs)} runs · {runs['study'].nunique()} studies · "
             f"{runs['problem'].nunique()} problems · {len(ctx.configs)} solver configs")
@@ -122,4 +150,4 @@ def build_report(results_dir: str | Path, out_dir: str | Path, *, strict: bool =
     index.write_text(page, encoding="utf-8")
     manifest = out / "figures" / "MANIFEST.txt"
     manifest.write_text("".join(f"{p.relative_to(out)}\n" for p in ctx.written))
-    return index
+    return ReportOutcome(index, list(ctx.warnings), unreadable)

@@ -66,12 +66,44 @@ def save_figure(fig: Figure, stem: Path) -> bytes:
     return data
 
 
-def _log(ax: object, which: str = "y") -> None:
-    """A log axis with decade ticks only: minor tick labels cost half of a figure's drawing
-    time (text layout) and carry nothing the grid does not show."""
+def _positive_data(ax: object, which: str) -> bool | None:
+    """Whether the artists already drawn on ``ax`` hold a finite positive value on axis
+    ``which``; None when nothing is drawn yet (an empty axis can be made logarithmic)."""
+    vals: list[np.ndarray] = []
+    for line in ax.lines:  # type: ignore[attr-defined]
+        vals.append(np.asarray(line.get_ydata() if which == "y" else line.get_xdata(), float))
+    for coll in ax.collections:  # type: ignore[attr-defined]
+        if coll.get_transform() != ax.transData:  # type: ignore[attr-defined]
+            continue  # drawn in axes coordinates (e.g. strip_box's band of crosses)
+        off = np.asarray(coll.get_offsets(), float).reshape(-1, 2)
+        vals.append(off[:, 1] if which == "y" else off[:, 0])
+    for patch in ax.patches:  # type: ignore[attr-defined]
+        if hasattr(patch, "get_height"):
+            vals.append(np.asarray([patch.get_y() + patch.get_height() if which == "y"
+                                    else patch.get_x() + patch.get_width()], float))
+    if not vals:
+        return None
+    v = np.concatenate([x.ravel() for x in vals]) if vals else np.array([])
+    return bool(np.any(np.isfinite(v) & (v > 0)))
+
+
+def _log(ax: object, which: str = "y") -> bool:
+    """Make an axis logarithmic, with decade ticks only (minor tick labels cost half of a
+    figure's drawing time and carry nothing the grid does not show); return True if it is.
+
+    When the values drawn on it are all NaN, zero or negative (e.g. a group whose runs all
+    timed out, a trace without that column) a log axis cannot be drawn (matplotlib raises
+    "Data cannot be log-scaled"): the axis stays linear and says so in the panel.
+    """
+    if _positive_data(ax, which) is False:
+        ax.text(0.5, 0.5, f"no positive {which} value to draw on a log axis",  # type: ignore
+                transform=ax.transAxes, ha="center", va="center",  # type: ignore[attr-defined]
+                fontsize=8, color="#777777")
+        return False
     axis = ax.yaxis if which == "y" else ax.xaxis  # type: ignore[attr-defined]
     (ax.set_yscale if which == "y" else ax.set_xscale)("log")  # type: ignore[attr-defined]
     axis.set_minor_locator(NullLocator())
+    return True
 
 
 def _restore_short_log_axes(fig: Figure) -> None:

@@ -39,6 +39,9 @@ figcaption { font-size: 13px; color: #333; margin-top: 4px; }
 .warn { background: #fff4e5; border: 1px solid #f0b45c; border-radius: 6px;
         padding: 8px 14px; margin: 12px 0; font-size: 13px; }
 .warn ul { margin: 4px 0; padding-left: 20px; }
+.error { background: #fdecea; border: 2px solid #d62728; border-radius: 6px;
+         padding: 8px 14px; margin: 12px 0; font-size: 13px; }
+.error ul { margin: 4px 0; padding-left: 20px; }
 .nodata { color: #777; font-style: italic; margin: 6px 0; }
 code { font-size: 12.5px; background: #f3f3f3; padding: 0 3px; border-radius: 3px; }
 """
@@ -96,13 +99,19 @@ def paragraph(text: str) -> str:
     return f"<p>{esc(text)}</p>"
 
 
-def warning_box(title: str, items: Iterable[str]) -> str:
+def warning_box(title: str, items: Iterable[str], css: str = "warn") -> str:
+    """A box listing ``items`` under ``title`` ('' when there is nothing to list)."""
     items = list(items)
     if not items:
         return ""
     lis = "".join(f"<li>{esc(i)}</li>" for i in items[:200])
     more = f"<li>… and {len(items) - 200} more</li>" if len(items) > 200 else ""
-    return f'<div class="warn"><b>{esc(title)}</b><ul>{lis}{more}</ul></div>'
+    return f'<div class="{css}"><b>{esc(title)}</b><ul>{lis}{more}</ul></div>'
+
+
+def error_box(title: str, items: Iterable[str]) -> str:
+    """A red box: something the report should show could not be drawn."""
+    return warning_box(title, items, css="error")
 
 
 @dataclass
