@@ -154,13 +154,16 @@ def test_config_labels_show_only_varying_options():
 def test_tables_have_denominators(hand):
     runs, _ = hand
     wide = T.success_matrix(runs, "problem", "config")
-    assert wide.set_index("problem").loc["p3"].to_dict() == {"A": "0/1", "B": "1/1"}
+    assert wide.set_index("problem").loc["p3"].to_dict() == {"A": "0/1 · 0", "B": "1/1 · 1"}
+    # p2: A is solved at f = 2, a local solution but not the best (B reaches f = 1)
+    assert wide.set_index("problem").loc["p2"].to_dict() == {"A": "1/1 · 0", "B": "1/1 · 1"}
     m = T.metrics_table(runs, ("config",))
     a = m.set_index("config").loc["A"]
     assert (a["solved"], a["total"]) == (2, 3)
     assert a["median_n_grad"] == 30
     assert a["sgm_n_grad"] == pytest.approx(math.sqrt(20 * 60) - 10)
     assert T.display_metrics(m, ("config",))["solved"].tolist() == ["2/3", "3/3"]
+    assert T.display_metrics(m, ("config",))["best"].tolist() == ["1/3", "3/3"]
 
 
 # ---------------------------------------------------------------------------- whole reports

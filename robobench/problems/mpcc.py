@@ -23,7 +23,8 @@ transcription (as variable bounds when a side is a plain variable). A MacMPEC pa
 Sizes follow AMPL after presolve: a variable that appears nowhere (``x[3]`` of ex9.1.3) is
 dropped, which is why ``ex9.1.10`` (= ``ex9.1.8`` plus an unused ``y3``) is not included.
 ``dempe`` is included although its infimum 28.25 is not attained (the multiplier ``w`` runs to
-infinity; Luo, Pang & Ralph 1996, p. 354): it is a known trap, marked ``info["attained"] = False``
+infinity; Luo, Pang & Ralph 1996, p. 354): it is a known trap, marked
+``info["attained"] = False``, tagged ``unattained-infimum`` (its f_best 28.25 is an infimum)
 and without a solution.
 
 :func:`contact_mode` summarises which side of each pair is active at a point; the store keeps
@@ -43,6 +44,9 @@ from robobench.problems.registry import register_problem
 
 #: the report reads these as the classic MPCC test set (claim C6 groups problems by tag)
 TEST_SET = ("mpcc-test-set",)
+#: the tag of a best known value that no feasible point attains (report/success.py judges
+#: such runs by feasibility and closeness to the infimum, not by `solved`)
+UNATTAINED = "unattained-infimum"
 
 
 # --------------------------------------------------------------------------------------------
@@ -193,7 +197,7 @@ def bard3() -> ProblemDef:
 _BARD3_SOLUTION = np.array([0.0, 2.0, 1.875, 0.90625, 0.0, 1.25])
 
 
-@register_problem("mpcc-dempe", "mpcc", tags=TEST_SET)
+@register_problem("mpcc-dempe", "mpcc", tags=(*TEST_SET, UNATTAINED))
 def dempe() -> ProblemDef:
     """dempe: bilevel program whose infimum 28.25 is not attained by the KKT reformulation.
 

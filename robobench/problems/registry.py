@@ -103,6 +103,7 @@ PROBLEM_TAGS: dict[str, str] = {
     "mpcc-test-set": "a classic MPCC test problem (MacMPEC and the like)",
     "same-optimum": "smooth, with one optimum every solver should reach (validation, C7)",
     "scaling": "its runs at several collocation sizes N are compared against N",
+    "unattained-infimum": "f_best is an infimum no feasible point attains (mpcc-dempe)",
 }
 
 

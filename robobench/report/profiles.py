@@ -8,8 +8,12 @@ Vocabulary (used by every report section, so that a table and a profile count th
   (problem, start, seed, disturbance) of the study.
 - a **config** is a solver with the options that vary in the store (:func:`config_labels`):
   ``al[inner=tron]`` and ``al[inner=lbfgsb]`` are two competitors, ``ipopt`` is one.
-- **solved** is the store's ``solved`` column and nothing else (verified by robobench's own KKT
-  check; for MPCCs also complementarity and objective), never the solver's own status.
+- **solved** is the store's ``solved`` column and nothing else (a verified local solution:
+  robobench's own KKT check, second order not failing), never the solver's own status; **best**
+  (report/success.py) adds the objective. Profiles take either (``success=``).
+- a pair (instance, config) that was never run is not a failure: a profile is drawn on the
+  instances every plotted config ran (:func:`common_instances`), and a gradient axis only
+  holds configs whose runs carry real counts (:func:`configs_with_counts`).
 
 Performance profile (Dolan & Moré 2002). For a metric ``t`` (wall time, gradient evaluations)
 ``t[p, s]`` is the metric of config ``s`` on instance ``p`` when solved, else +inf (also when the
@@ -19,7 +23,9 @@ pair was never run). The ratio is ``r[p, s] = t[p, s] / min_s t[p, s]`` (+inf wh
 by zero.
 
 Data profile (Moré & Wild 2009), on gradient evaluations, with tolerance ``tau`` (1e-3):
-``f_L`` is the best ``f`` among solved runs of the instance; ``f0`` its starting objective (the
+``f_L`` is the reference of the ``best`` measure (report/success.py: the problem's best known
+value, else the lowest ``f`` of the study's solved runs on that NLP), or, for frames without
+it, the best ``f`` among solved runs of the instance; ``f0`` its starting objective (the
 median over the instance's runs of the first trace row's ``f``: every solver logs its start
 point, IPOPT after pushing it into the bounds' interior, hence the median). The convergence
 threshold is ``f_L + tau * scale`` with ``scale = |f0 - f_L|`` (or ``max(1, |f_L|)`` when ``f0``
@@ -98,7 +104,8 @@ def config_labels(runs: pd.DataFrame) -> pd.Series:
 def normalize_runs(runs: pd.DataFrame) -> pd.DataFrame:
     """A copy with the columns the report relies on filled and typed, plus derived columns.
 
-    Adds ``config`` (:func:`config_labels`) and the ``inner``/``warm`` options ('' if absent).
+    Adds ``config`` (:func:`config_labels`), the ``inner``/``warm`` options ('' if absent) and
+    the second success measure ``best`` with its reference ``f_ref`` (report/success.py).
     Missing keys are filled (seed -1, disturbance 0, formulation '') so that group-bys never drop
     rows with nulls, and ``solved``/``verified`` missing means False.
     """
@@ -119,14 +126,16 @@ def normalize_runs(runs: pd.DataFrame) -> pd.DataFrame:
     df["seed"] = pd.to_numeric(df.get("seed"), errors="coerce").fillna(-1).astype(np.int64)
     df["disturbance"] = pd.to_numeric(df.get("disturbance"), errors="coerce").fillna(0.0)
     for col in ("n_grad", "wall_time", "cpu_time", "f", "f_best", "obj_gap", "mpcc_residual",
-                "iterations", "n_comp", "trace_rows"):
+                "inf_pr_scaled", "iterations", "n_comp", "trace_rows"):
         df[col] = (pd.to_numeric(df[col], errors="coerce") if col in df
                    else pd.Series(np.nan, index=df.index)).astype(float)
     df["config"] = config_labels(df)
     opts = [parse_options(v) for v in df["solver_options"]]
     df["inner"] = [o.get("inner", "") for o in opts]
     df["warm"] = [o.get("warm", "") for o in opts]
-    return df
+    from robobench.report.success import add_best
+
+    return add_best(df)
 
 
 def dedupe(runs: pd.DataFrame, config_col: str = "config") -> pd.DataFrame:
@@ -152,11 +161,13 @@ def shifted_geomean(values: Iterable[float], shift: float) -> float:
 
 # ---------------------------------------------------------------------------- Dolan-Moré
 def metric_matrix(runs: pd.DataFrame, metric: str, config_col: str = "config",
-                  configs: list[str] | None = None) -> pd.DataFrame:
-    """Instances x configs of ``metric`` for solved runs, +inf for unsolved or missing pairs.
+                  configs: list[str] | None = None, success: str = "solved") -> pd.DataFrame:
+    """Instances x configs of ``metric`` for successful runs (``success``: the column
+    ``solved`` or ``best``), +inf for unsuccessful or missing pairs.
 
-    Rows are every instance some config attempted; a missing pair counts as a failure, which is
-    what a reader of the profile would assume ("that solver did not solve it").
+    Rows are every instance some config attempted; a missing pair is +inf here, so a profile
+    must first restrict its runs to the instances every plotted config ran
+    (:func:`common_instances`): a pair never run is not a failure.
     """
     floor = METRIC_FLOOR.get(metric, 0.0)
     df = dedupe(runs, config_col)
@@ -164,13 +175,62 @@ def metric_matrix(runs: pd.DataFrame, metric: str, config_col: str = "config",
     if df.empty:
         return pd.DataFrame(columns=cols, dtype=float)
     val = pd.to_numeric(df[metric], errors="coerce").astype(float)
-    val = val.where(df["solved"].astype(bool) & np.isfinite(val), np.inf)
+    val = val.where(df[success].astype(bool) & np.isfinite(val), np.inf)
     val = np.maximum(val, floor)
     t = df.assign(_v=val).pivot_table(index=list(INSTANCE_COLS), columns=config_col,
                                       values="_v", aggfunc="min")
     t = t.reindex(columns=cols).fillna(np.inf).astype(float)
     t.columns.name = None
     return t
+
+
+def common_instances(runs: pd.DataFrame, configs: list[str], config_col: str = "config"
+                     ) -> tuple[pd.DataFrame, int]:
+    """The runs of ``configs`` on the instances every one of them ran, and how many instances
+    some of them ran but not all (left out: a pair never run is not a failure)."""
+    df = runs[runs[config_col].isin(configs)]
+    if df.empty or not configs:
+        return df, 0
+    inst = list(INSTANCE_COLS)
+    per = df.groupby(inst, observed=True)[config_col].nunique()
+    keep = per[per == len(set(configs))].index
+    mask = pd.MultiIndex.from_frame(df[inst]).isin(keep)
+    return df[mask], int(len(per) - len(keep))
+
+
+def trace_has_counts(trace: pd.DataFrame, col: str = "n_grad") -> bool:
+    """Whether a run's trace rows carry real per-iteration counts (CasADi plugins log NaN)."""
+    if trace.empty or col not in trace:
+        return False
+    return bool(np.isfinite(pd.to_numeric(trace[col], errors="coerce").to_numpy(float)).any())
+
+
+def configs_with_counts(runs: pd.DataFrame, traces: pd.DataFrame | None = None,
+                        configs: list[str] | None = None, config_col: str = "config"
+                        ) -> list[str]:
+    """The configs whose every solved run has a finite ``n_grad`` and, when ``traces`` is
+    given, whose every solved run with trace rows has real gradient counts in them (unsolved
+    runs add no value to a profile, and a killed run may have no counters at all).
+
+    Only these belong on a gradient-evaluation axis; turning NaN into 0 or 1 would draw a
+    solver that "solves 67% of instances within one gradient evaluation".
+    """
+    cols = configs if configs is not None else sorted(runs[config_col].unique())
+    ok = []
+    with_counts: set[str] = set()
+    if traces is not None and not traces.empty:
+        ng = pd.to_numeric(traces["n_grad"], errors="coerce")
+        with_counts = set(traces.loc[np.isfinite(ng), "run_key"])
+    for c in cols:
+        g = runs[(runs[config_col] == c) & runs["solved"].astype(bool)]
+        if not np.isfinite(pd.to_numeric(g["n_grad"], errors="coerce")).all():
+            continue
+        if traces is not None:
+            traced = g.loc[g["trace_rows"].fillna(0) > 0, "run_key"]
+            if not set(traced) <= with_counts:
+                continue
+        ok.append(c)
+    return ok
 
 
 def performance_ratios(t: pd.DataFrame) -> pd.DataFrame:
@@ -226,12 +286,17 @@ def _first_f(traces: pd.DataFrame) -> pd.Series:
 
 def data_profile_times(runs: pd.DataFrame, traces: pd.DataFrame, tau: float = 1e-3,
                        feas_tol: float = 1e-6, config_col: str = "config",
-                       configs: list[str] | None = None) -> pd.DataFrame:
-    """Instances x configs: gradient evaluations each run needed to pass the Moré-Wild test.
+                       configs: list[str] | None = None, budget: str = "n_grad",
+                       success: str = "solved") -> pd.DataFrame:
+    """Instances x configs: gradient evaluations (``budget="n_grad"``) or iterations
+    (``budget="iteration"``) each run needed to pass the Moré-Wild test.
 
     Exact definition in the module docstring. ``traces`` holds the TRACES_SCHEMA rows of (at
-    least) the given runs; runs without a trace are judged on their final point only.
+    least) the given runs; runs without a trace are judged on their final point only, and so
+    are runs whose trace has no count of that kind (all NaN: the run's total is the budget,
+    never a guessed 0 or 1). Only successful runs (``success``) qualify.
     """
+    total_col = "n_grad" if budget == "n_grad" else "iterations"
     df = dedupe(runs, config_col)
     cols = configs if configs is not None else sorted(df[config_col].unique())
     if df.empty:
@@ -239,9 +304,12 @@ def data_profile_times(runs: pd.DataFrame, traces: pd.DataFrame, tau: float = 1e
     df = df.copy()
     inst = list(INSTANCE_COLS)
     f = pd.to_numeric(df["f"], errors="coerce").astype(float)
-    solved = df["solved"].astype(bool) & np.isfinite(f)
-    df["_fs"] = f.where(solved, np.nan)
+    solved = df[success].astype(bool) & np.isfinite(f)
+    df["_fs"] = f.where(df["solved"].astype(bool) & np.isfinite(f), np.nan)
     f_l = df.groupby(inst)["_fs"].transform("min")
+    if "f_ref" in df:  # the `best` measure's reference: the known value, else the study's best
+        ref = pd.to_numeric(df["f_ref"], errors="coerce").astype(float)
+        f_l = ref.where(np.isfinite(ref), f_l)
     f0_run = df["run_key"].map(_first_f(traces)).astype(float)
     f0 = f0_run.groupby([df[c] for c in inst]).transform("median")
     scale = (f0 - f_l).abs()
@@ -254,17 +322,19 @@ def data_profile_times(runs: pd.DataFrame, traces: pd.DataFrame, tau: float = 1e
         tr = traces[traces["run_key"].isin(df["run_key"][solved])]
         by_key = {k: g.sort_values("row") for k, g in tr.groupby("run_key")}
     out = np.full(len(df), np.inf)
+    totals = pd.to_numeric(df[total_col], errors="coerce").astype(float)
     for i, (key, ok, thr, fin, ng) in enumerate(zip(df["run_key"], solved, df["_thr"], f,
-                                                    df["n_grad"], strict=True)):
+                                                    totals, strict=True)):
         if not ok or not np.isfinite(thr):
             continue
         g = by_key.get(key)
-        if g is not None and len(g):
+        if g is not None and len(g) and trace_has_counts(g, budget):
             tf = pd.to_numeric(g["f"], errors="coerce").to_numpy(float)
             tp = pd.to_numeric(g["inf_pr"], errors="coerce").to_numpy(float)
-            tg = pd.to_numeric(g["n_grad"], errors="coerce").to_numpy(float)
-            tg = np.maximum.accumulate(np.nan_to_num(tg, nan=0.0))  # cumulative by contract
-            hit = np.flatnonzero((tf <= thr) & (tp <= feas_tol))
+            tg = pd.to_numeric(g[budget], errors="coerce").to_numpy(float)
+            # cumulative by contract; a row without a count carries the previous one
+            tg = np.fmax.accumulate(np.where(np.isfinite(tg), tg, -np.inf))
+            hit = np.flatnonzero((tf <= thr) & (tp <= feas_tol) & np.isfinite(tg))
             if hit.size:
                 out[i] = max(tg[hit[0]], METRIC_FLOOR["n_grad"])
                 continue

@@ -27,13 +27,21 @@ def fraction(solved: int, total: int) -> str:
 
 def success_matrix(runs: pd.DataFrame, index: str | Sequence[str] = "problem",
                    columns: str = "config") -> pd.DataFrame:
-    """Wide table of 'solved/total' per (index, columns) cell; '—' where nothing was run."""
+    """Wide table per (index, columns) cell: 'solved/total · best' (both success measures,
+    report/success.py; 'solved/total' alone for a frame without ``best``); '—' where
+    nothing was run."""
     idx = [index] if isinstance(index, str) else list(index)
     if runs.empty:
         return pd.DataFrame()
-    g = runs.groupby([*idx, columns], observed=True)["solved"].agg(["sum", "count"])
-    cells = pd.Series([fraction(s, c) for s, c in zip(g["sum"], g["count"], strict=True)],
-                      index=g.index)
+    grp = runs.groupby([*idx, columns], observed=True)
+    g = grp["solved"].agg(["sum", "count"])
+    if "best" in runs:
+        b = grp["best"].sum()
+        cells = pd.Series([f"{fraction(s, c)} · {int(k)}" for s, c, k in
+                           zip(g["sum"], g["count"], b, strict=True)], index=g.index)
+    else:
+        cells = pd.Series([fraction(s, c) for s, c in zip(g["sum"], g["count"], strict=True)],
+                          index=g.index)
     wide = cells.unstack(columns).fillna("—")
     wide.columns.name = None
     return wide.reset_index()
@@ -42,12 +50,13 @@ def success_matrix(runs: pd.DataFrame, index: str | Sequence[str] = "problem",
 def metrics_table(runs: pd.DataFrame, by: Sequence[str] = ("problem", "config")) -> pd.DataFrame:
     """Per group: counts, the medians and shifted geometric means of cost over solved runs.
 
-    Columns: solved, total, claimed_unsolved (status claims success but the run is not solved),
+    Columns: solved, best (0 for a frame without it), total, claimed_unsolved (status claims
+    success but the run is not solved),
     median_n_grad, median_time, min_time, max_time, sgm_time (shift 10 ms), sgm_n_grad
     (shift 10).
     """
     by = list(by)
-    cols = [*by, "solved", "total", "claimed_unsolved", "median_n_grad", "median_time",
+    cols = [*by, "solved", "best", "total", "claimed_unsolved", "median_n_grad", "median_time",
             "min_time", "max_time", "sgm_time", "sgm_n_grad"]
     if runs.empty:
         return pd.DataFrame(columns=cols)
@@ -58,7 +67,8 @@ def metrics_table(runs: pd.DataFrame, by: Sequence[str] = ("problem", "config"))
         claimed = int((g["status"].isin(CLAIMS) & ~g["solved"]).sum())
         ng = ok["n_grad"].dropna().to_numpy(float)
         wt = ok["wall_time"].dropna().to_numpy(float)
-        rows.append((*key, int(len(ok)), int(len(g)), claimed,
+        n_best = int(g["best"].sum()) if "best" in g else 0
+        rows.append((*key, int(len(ok)), n_best, int(len(g)), claimed,
                      float(np.median(ng)) if ng.size else math.nan,
                      float(np.median(wt)) if wt.size else math.nan,
                      float(wt.min()) if wt.size else math.nan,
@@ -80,6 +90,8 @@ def status_table(runs: pd.DataFrame, by: str = "config") -> pd.DataFrame:
     counts.columns.name = None
     counts["verified"] = runs.groupby(by)["verified"].sum().astype(int)
     counts["solved"] = runs.groupby(by)["solved"].sum().astype(int)
+    if "best" in runs:
+        counts["best"] = runs.groupby(by)["best"].sum().astype(int)
     counts["total"] = runs.groupby(by).size()
     return counts.reset_index()
 
@@ -117,6 +129,7 @@ def display_metrics(table: pd.DataFrame, by: Sequence[str] = ("problem", "config
     out = table[by].copy()
     out["solved"] = [fraction(s, t) for s, t in zip(table["solved"], table["total"],
                                                     strict=True)]
+    out["best"] = [fraction(s, t) for s, t in zip(table["best"], table["total"], strict=True)]
     out["claimed, unsolved"] = [str(c) if c else "" for c in table["claimed_unsolved"]]
     out["median n_grad"] = [fmt_count(v) for v in table["median_n_grad"]]
     out["median time (min–max)"] = [

@@ -16,22 +16,26 @@ def section_mpcc(ctx: ReportContext) -> str | None:
     if df.empty:
         return None
     body = ctx.table(T.success_matrix(df, "config", "formulation"),
-                     "Solved/total MPCC runs per solver config (rows) and complementarity "
-                     "formulation (columns); solved = verified, complementarity residual ≤ 1e-6 "
-                     "and objective within tolerance of the best known.",
+                     "MPCC runs per solver config (rows) and complementarity formulation "
+                     "(columns): solved/total · best. Solved: verified (first order, with the "
+                     "MPCC residual ≤ 1e-6) and second order not failing; best: also within "
+                     "tolerance of the best known objective (an unattained infimum: see the "
+                     "overview).",
                      csv_name="mpcc-success")
     rows = []
     for (prob, cfg, form), g in df.groupby(["problem", "config", "formulation"]):
         modes = g.loc[g["contact_mode"] != "", "contact_mode"].value_counts()
         rows.append((prob, cfg, form, T.fraction(g["solved"].sum(), len(g)),
+                     T.fraction(g["best"].sum(), len(g)),
                      T.fraction(g["verified"].sum(), len(g)),
                      T.fmt_num(g["mpcc_residual"].median()), T.fmt_num(g["obj_gap"].median()),
                      ", ".join(f"{k} ({v})" for k, v in modes.head(4).items())))
-    detail = pd.DataFrame(rows, columns=["problem", "config", "formulation", "solved",
+    detail = pd.DataFrame(rows, columns=["problem", "config", "formulation", "solved", "best",
                                          "verified", "median comp. residual",
                                          "median objective gap", "contact modes"])
-    body += ctx.table(detail, "Per problem: solved and verified counts, median complementarity "
-                      "residual and objective gap over all runs, most frequent contact modes.",
+    body += ctx.table(detail, "Per problem: solved, best and verified counts, median "
+                      "complementarity residual and objective gap over all runs, most frequent "
+                      "contact modes.",
                       csv_name="mpcc-detail")
     return body
 

@@ -7,10 +7,12 @@ import pandas as pd
 
 from robobench.report import figures as F
 from robobench.report import html as H
+from robobench.report import profiles as P
 from robobench.report import tables as T
 from robobench.report.context import ReportContext, slug
 from robobench.report.sections.common import add_panels, starts_text
 from robobench.report.sections.study_profiles import profile_block
+from robobench.report.success import MEASURES
 
 
 def study_sections(ctx: ReportContext, study: str, df: pd.DataFrame) -> list[H.PageSection]:
@@ -20,11 +22,13 @@ def study_sections(ctx: ReportContext, study: str, df: pd.DataFrame) -> list[H.P
     df = add_panels(df)
     out = [H.PageSection(anchor, f"Study: {study}", H.paragraph(
         f"{len(df)} runs, {df['problem'].nunique()} problems, {df['config'].nunique()} solver "
-        f"configs, starts: {starts_text(df)}. A run counts as solved only when robobench's own "
-        f"check verified it (and, for MPCCs, its complementarity and objective)."))]
+        f"configs, starts: {starts_text(df)}. Two success measures: {MEASURES['solved']}; "
+        f"{MEASURES['best']}."))]
 
     succ = T.success_matrix(df, "problem", "config")
-    body = ctx.table(succ, "Solved/total runs per problem (rows) and solver config (columns).",
+    body = ctx.table(succ, "Per problem (rows) and solver config (columns): solved/total · "
+                     "best (the solved runs whose f is within tolerance of the best known "
+                     "value, or of the study's best where none is known).",
                      csv_name=f"{stem}-success")
     m = T.metrics_table(df, ("problem", "config"))
     body += ctx.table(T.display_metrics(m), "Cost over solved runs per problem and config: "
@@ -56,11 +60,17 @@ def study_sections(ctx: ReportContext, study: str, df: pd.DataFrame) -> list[H.P
     out.append(H.PageSection(f"{anchor}-profiles", "Performance and data profiles",
                              profile_block(ctx, df, stem, f"study {study}"), 3))
 
-    picks = F.pick_median_runs(df, ("panel", "config"))
+    all_traces = ctx.traces(df["run_key"])
+    counted = set(P.configs_with_counts(df, all_traces))
+    uncounted = sorted(set(df["config"]) - counted)
+    picks = F.pick_median_runs(df[df["config"].isin(counted)], ("panel", "config"))
     traces = ctx.traces(picks["run_key"]) if not picks.empty else ctx.traces([])
     fig = F.convergence_figure(picks, traces, ctx.colors, "panel")
+    left = (f" Not drawn, because their traces carry no gradient counts (their infeasibility "
+            f"per iteration is in `robobench plot RUN_KEY`): {', '.join(uncounted)}."
+            if uncounted else "")
     if fig is None:
-        body = H.nodata("No stored traces for this study's runs.")
+        body = H.nodata("No stored traces with gradient counts for this study's runs." + left)
     else:
         n_panels = picks["panel"].nunique()
         shown = min(n_panels, 8)
@@ -69,7 +79,7 @@ def study_sections(ctx: ReportContext, study: str, df: pd.DataFrame) -> list[H.P
                           f"evaluations for the median run (by n_grad, among solved runs) of "
                           f"each config on {shown} of {n_panels} problems; dashed: the config "
                           f"solved no run there (median unsolved run shown). Infeasibilities "
-                          f"as logged by each solver; zero is drawn at 1e-16.",
+                          f"as logged by each solver; zero is drawn at 1e-16.{left}",
                           int(len(picks[picks["panel"].isin(
                               sorted(picks["panel"].unique())[:8])])))
     out.append(H.PageSection(f"{anchor}-convergence", "Convergence curves", body, 3))
