@@ -1,9 +1,9 @@
 """Validation (claim C7): on the problems tagged ``same-optimum`` every solver reaches the
-same optimum, to :data:`AGREE_RTOL` relative."""
+same optimum, to ``claims.AGREE_RTOL`` relative. The numbers and the verdict are claims.py's
+(one implementation of C7); this section draws them."""
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 
 import numpy as np
@@ -11,38 +11,13 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from robobench.report import figures as F
+from robobench.report.claims import AGREE_RTOL, agreement_table, c7
 from robobench.report.context import ReportContext
 from robobench.report.rebuild import short_problem
 from robobench.report.registry import register_section
 
-#: relative agreement of the objective claimed by the study (claim C7)
-AGREE_RTOL = 1e-6
-
-
-def validation_table(df: pd.DataFrame, rtol: float = AGREE_RTOL) -> pd.DataFrame:
-    """Per (problem, config): f of its verified runs and the max relative difference
-    |f - f*| / max(|f*|, 1) from f*, the best f among all verified runs of the problem.
-
-    The max(., 1) keeps a near-zero optimum from turning rounding into a disagreement.
-    """
-    rows = []
-    for prob, gp in df.groupby("problem", sort=True):
-        ver = gp[gp["verified"] & np.isfinite(gp["f"])]
-        f_star = float(ver["f"].min()) if len(ver) else math.nan
-        scale = max(abs(f_star), 1.0) if np.isfinite(f_star) else math.nan
-        for cfg, g in gp.groupby("config", sort=True):
-            v = g[g["verified"] & np.isfinite(g["f"])]
-            if len(v) and np.isfinite(f_star):
-                dev = (v["f"] - f_star).abs() / scale
-                worst = v.loc[dev.idxmax()]
-                rel = float(dev.max())
-                agrees = "yes" if rel <= rtol else "no"
-                f = float(worst["f"])
-            else:
-                rel, agrees, f = math.nan, "not verified", math.nan
-            rows.append((prob, cfg, int(len(g)), int(len(v)), f, f_star, rel, agrees))
-    return pd.DataFrame(rows, columns=["problem", "config", "runs", "verified", "f", "f_best",
-                                       "max_rel_diff", "agrees"])
+#: the per-(problem, config) agreement table of claim C7 (claims.agreement_table)
+validation_table = agreement_table
 
 
 def section_validation(ctx: ReportContext) -> str | None:
@@ -51,7 +26,7 @@ def section_validation(ctx: ReportContext) -> str | None:
     df = r[r["disturbance"] == 0]
     if df.empty:
         return None
-    tab = validation_table(df)
+    tab = agreement_table(df)
     disp = tab.copy()
     disp["problem"] = [short_problem(p) for p in tab["problem"]]
     disp["f"] = ["—" if not np.isfinite(v) else f"{v:.12g}" for v in tab["f"]]
@@ -60,19 +35,21 @@ def section_validation(ctx: ReportContext) -> str | None:
                             for v in tab["max_rel_diff"]]
     disp = disp.rename(columns={"f": "f (farthest verified run)", "f_best": "f* (best verified)",
                                 "max_rel_diff": "max |f − f*| / max(|f*|, 1)",
-                                "agrees": f"agrees (≤ {AGREE_RTOL:g})"})
+                                "agree": f"runs within {AGREE_RTOL:g}",
+                                "agrees": f"all runs agree (≤ {AGREE_RTOL:g})"})
+    starts = ", ".join(sorted(df["start"].unique()))
     summary = []
     for prob, g in tab.groupby("problem", sort=True):
-        ok = g[g["agrees"] == "yes"]
-        ver = g[g["agrees"] != "not verified"]
         worst = g["max_rel_diff"].max()
-        summary.append(f"{short_problem(prob)}: {len(ok)}/{len(g)} configs agree"
+        n_ver = int((g["agrees"] != "not verified").sum())
+        summary.append(f"{short_problem(prob)}: {int((g['agrees'] == 'yes').sum())}/{len(g)} "
+                       f"configs agree"
                        + (f" (max rel. diff {worst:.1e})" if np.isfinite(worst) else "")
-                       + (f", {len(g) - len(ver)} without a verified run"
-                          if len(ver) < len(g) else ""))
-    starts = ", ".join(sorted(df["start"].unique()))
-    body = ctx.note("Claim C7 (all solvers reach the same optimum to 1e-6 relative): "
-                    + "; ".join(summary) + ".")
+                       + (f", {len(g) - n_ver} without a verified run" if n_ver < len(g)
+                          else ""))
+    v = c7(df)
+    body = ctx.note(f"Claim C7, verdict {v.verdict} (rule: {v.rule}): " + "; ".join(summary)
+                    + ".")
     body += ctx.table(disp, f"Objective per problem and solver config over verified runs "
                       f"(starts: {starts}; disturbance 0); f* is the best f among the "
                       f"problem's verified runs, the difference is relative to max(|f*|, 1).",
