@@ -1,4 +1,4 @@
-"""The ``robobench`` command: run, suite, report, list, show, plot (and the verifier's
+"""The ``robobench`` command: run, suite, report, compact, list, show, plot (and the verifier's
 reverify, bench-verify: cli_verify.py).
 
 Bad input (unknown problem, solver, option, parameter, suite; malformed TOML; unwritable
@@ -277,15 +277,19 @@ def suite(name: str, timeout: float | None, dry_run: bool, only_solvers: tuple[s
 @main.command()
 @click.option("--results", default="results", show_default=True, help="results directory")
 @click.option("--out", default="reports", show_default=True, help="report directory")
+@click.option("-j", "--jobs", default=2, show_default=True, type=click.IntRange(1, 64),
+              help="worker processes that save the figures (1: all in this process)")
+@click.option("--quiet", "-q", is_flag=True, help="no progress lines on stderr")
 @guarded
-def report(results: str, out: str) -> None:
+def report(results: str, out: str, jobs: int, quiet: bool) -> None:
     """Write reports/index.html (self-contained) and the figures from the store.
 
     Exits 1 (after writing everything it can) when a section could not be drawn or a store
     fragment could not be read; both are listed on stderr and at the top of the page."""
     from robobench.report.build import write_report
 
-    res = write_report(results, out)
+    res = write_report(results, out, jobs=jobs,
+                       progress=None if quiet else lambda m: click.echo(m, err=True))
     for path, why in res.unreadable:
         click.echo(f"warning: skipped unreadable fragment {path}: {why}", err=True)
     for msg in res.failed:
@@ -295,6 +299,30 @@ def report(results: str, out: str) -> None:
         click.echo(f"report incomplete: {len(res.failed)} section(s) failed, "
                    f"{len(res.unreadable)} unreadable fragment(s)", err=True)
         sys.exit(1)
+
+
+@main.command()
+@click.argument("results", default="results")
+@guarded
+def compact(results: str) -> None:
+    """Merge a store's one-run fragments into one pack per kind (runs, traces), so that
+    `report` and `show` read two files instead of thousands. Safe to interrupt; a rerun after
+    it writes fragments again, which take precedence over the packed rows."""
+    import time
+    from pathlib import Path
+
+    from robobench.bench.store import Store
+    from robobench.errors import BadInput
+
+    if not (Path(results) / "runs").is_dir():
+        raise BadInput(f"no results store at {results!r}")
+    store = Store(results)
+    t0 = time.perf_counter()
+    n, removed = store.compact()
+    for path, why in store.problems:
+        click.echo(f"warning: left unreadable fragment {path} in place: {why}", err=True)
+    click.echo(f"{results}: {n} run(s) packed, {removed} fragment(s) merged in "
+               f"{time.perf_counter() - t0:.1f} s")
 
 
 @main.command("list")

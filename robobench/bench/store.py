@@ -4,7 +4,16 @@ Layout under the results directory::
 
     runs/<run_key>.parquet        one row: the run's meta, outcome, verification, counters, x, lam
     traces/<run_key>.parquet      the run's iteration rows (written before the run row)
+    packs/runs-<id>.parquet       many run rows, merged by ``robobench compact``
+    packs/traces-<id>.parquet     their trace rows
     env/<hash>.json               environment captures (versions, machine, git commit)
+
+Thousands of one-row fragments cost a reader one file open each (the 4 917-run thesis store:
+about 15 s per scan); :meth:`Store.compact` merges them into one pack per kind. A fragment always
+wins over a pack row of the same key (it is newer: a rerun after compaction writes a fragment),
+so compaction never has to be coordinated with writers. It writes the new packs first (atomic
+rename) and only then removes what they replace, so an interrupted compaction leaves duplicates
+that read back as one row, never a lost run.
 
 A run counts as stored when its ``runs`` fragment exists and reads back. Fragments are written
 to a temporary file in the same directory and renamed into place (``os.replace`` is atomic on
@@ -127,6 +136,32 @@ class Store:
     def traces_dir(self) -> Path:
         return self.root / "traces"
 
+    @property
+    def packs_dir(self) -> Path:
+        return self.root / "packs"
+
+    def _packs(self, kind: str) -> list[Path]:
+        return sorted(self.packs_dir.glob(f"{kind}-*.parquet")) if self.packs_dir.is_dir() else []
+
+    def _pack_table(self, kind: str, columns: list[str],
+                    keys: set[str] | None = None) -> pa.Table | None:
+        """Rows of the ``kind`` packs (optionally only ``keys``), or None when there is none."""
+        import pyarrow.compute as pc
+
+        schema = RUNS_SCHEMA if kind == "runs" else TRACES_SCHEMA
+        sub = pa.schema([schema.field(n) for n in columns])
+        tables = [t for p in self._packs(kind) if (t := self._read(p, sub)) is not None]
+        if not tables:
+            return None
+        t = pa.concat_tables(tables)
+        if keys is not None:
+            t = t.filter(pc.is_in(t["run_key"], value_set=pa.array(sorted(keys), pa.string())))
+        return t
+
+    def fragment_count(self) -> int:
+        """How many one-run fragment files the store holds (``robobench compact`` merges them)."""
+        return (len(list(self.runs_dir.glob("*.parquet"))) if self.runs_dir.is_dir() else 0)
+
     def ensure_writable(self) -> None:
         """Create the directories, or raise OSError with a clear message."""
         for d in (self.runs_dir, self.traces_dir, self.root / "env"):
@@ -167,9 +202,12 @@ class Store:
 
     # ------------------------------------------------------------------ reading
     def stored_keys(self) -> set[str]:
-        if not self.runs_dir.is_dir():
-            return set()
-        return {p.stem for p in self.runs_dir.glob("*.parquet")}
+        keys = ({p.stem for p in self.runs_dir.glob("*.parquet")} if self.runs_dir.is_dir()
+                else set())
+        packed = self._pack_table("runs", ["run_key"])
+        if packed is not None:
+            keys |= set(packed["run_key"].to_pylist())
+        return keys
 
     def _read(self, path: Path, schema: pa.Schema) -> pa.Table | None:
         """The columns of ``schema`` from one fragment, or None (reported) if it is unreadable."""
@@ -181,17 +219,25 @@ class Store:
 
     def read_run(self, key: str) -> dict[str, Any] | None:
         path = self.runs_dir / f"{key}.parquet"
-        if not path.exists():
-            return None
-        table = self._read(path, RUNS_SCHEMA)
-        return None if table is None or table.num_rows == 0 else table.to_pylist()[0]
+        if path.exists():
+            table = self._read(path, RUNS_SCHEMA)
+        else:
+            table = self._pack_table("runs", RUNS_SCHEMA.names, {key})
+        return None if table is None or table.num_rows == 0 else table.to_pylist()[-1]
 
     def read_status(self, keys: Iterable[str]) -> dict[str, tuple[str, bool]]:
         """(status, verified) of the given keys that are stored and read back; reads only
         their fragments (two columns each), so planning a study costs what the study is, not
         what the store holds."""
         out: dict[str, tuple[str, bool]] = {}
-        present = self.stored_keys()
+        present = ({p.stem for p in self.runs_dir.glob("*.parquet")} if self.runs_dir.is_dir()
+                   else set())
+        keys = list(keys)
+        packed = self._pack_table("runs", ["run_key", *_STATUS_SCHEMA.names],
+                                  {k for k in keys if k not in present})
+        if packed is not None:
+            for t in packed.to_pylist():
+                out[t["run_key"]] = (str(t["status"]), bool(t["verified"]))
         for k in keys:
             if k not in present:
                 continue
@@ -203,45 +249,94 @@ class Store:
 
     def runs(self, columns: list[str] | None = None, heavy: bool = False):
         """All runs as a pandas DataFrame; list columns (x, lam) only with ``heavy=True``."""
-        import pandas as pd
+        return self.runs_table(columns, heavy).to_pandas()
 
+    def runs_table(self, columns: list[str] | None = None, heavy: bool = False,
+                   keys: set[str] | None = None) -> pa.Table:
+        """All runs (or those of ``keys``) as one arrow table: the packs' rows, replaced by the
+        fragments of the same key; fragments that do not read back are reported in
+        ``problems`` and left out."""
         self.problems = []
-        names = columns or [n for n in RUNS_SCHEMA.names
-                            if heavy or n not in ("x", "lam_g", "lam_x", "x0")]
+        names = list(columns or [n for n in RUNS_SCHEMA.names
+                                 if heavy or n not in ("x", "lam_g", "lam_x", "x0")])
+        if "run_key" not in names:
+            names = ["run_key", *names]
         schema = pa.schema([RUNS_SCHEMA.field(n) for n in names])
-        tables = []
+        frag = None
         if self.runs_dir.is_dir():
-            fast = self._read_dataset(names)
-            if fast is not None:
-                return fast.cast(schema).to_pandas()
-            for path in sorted(self.runs_dir.glob("*.parquet")):
-                t = self._read(path, schema)
-                if t is not None:
-                    tables.append(t)
-        if not tables:
-            return pd.DataFrame({n: pd.Series(dtype=object) for n in names})
-        return pa.concat_tables(tables).cast(schema).to_pandas()
+            paths = (sorted(self.runs_dir.glob("*.parquet")) if keys is None else
+                     [p for k in sorted(keys) if (p := self.runs_dir / f"{k}.parquet").exists()])
+            frag = self._read_fragments(paths, names, schema) if paths else None
+        packed = self._pack_table("runs", names, keys)
+        if packed is not None and frag is not None and frag.num_rows:
+            import pyarrow.compute as pc
 
-    def _read_dataset(self, names: list[str]) -> pa.Table | None:
-        """All run fragments in one multi-threaded pyarrow scan; None if any fragment fails to
-        read, so that the caller falls back to reading file by file and reports the bad ones."""
+            packed = packed.filter(pc.invert(pc.is_in(packed["run_key"],
+                                                      value_set=frag["run_key"])))
+        tables = [t.cast(schema) for t in (packed, frag) if t is not None]
+        if not tables:
+            return schema.empty_table()
+        out = pa.concat_tables(tables)
+        if columns is not None and "run_key" not in columns:
+            out = out.drop_columns(["run_key"])
+        return out
+
+    def _read_fragments(self, paths: list[Path], names: list[str], schema: pa.Schema
+                        ) -> pa.Table | None:
+        """The given run fragments in one multi-threaded scan, or file by file (reporting the
+        unreadable ones) when the scan fails."""
+        fast = self._read_dataset(names, paths)
+        if fast is not None:
+            return fast.cast(schema)
+        tables = [t for p in paths if (t := self._read(p, schema)) is not None]
+        return pa.concat_tables(tables) if tables else None
+
+    def _read_dataset(self, names: list[str], paths: list[Path] | None = None,
+                      schema: pa.Schema = RUNS_SCHEMA) -> pa.Table | None:
+        """Fragments in one multi-threaded pyarrow scan; None if any fragment fails to read,
+        so that the caller falls back to reading file by file and reports the bad ones."""
         import pyarrow.dataset as ds
 
         try:
-            return ds.dataset(self.runs_dir, format="parquet", schema=RUNS_SCHEMA
-                              ).to_table(columns=names)
+            src = [str(p) for p in paths] if paths is not None else self.runs_dir
+            return ds.dataset(src, format="parquet", schema=schema).to_table(columns=names)
         except Exception:
             return None
 
     def traces(self, keys: Iterable[str] | None = None):
+        """Trace rows of the given runs (all when None) as a DataFrame (:meth:`traces_table`)."""
         import pandas as pd
 
-        paths = (sorted(self.traces_dir.glob("*.parquet")) if keys is None
-                 else [self.traces_dir / f"{k}.parquet" for k in keys])
-        tables = [t for p in paths if p.exists() and (t := self._read(p, TRACES_SCHEMA))]
-        if not tables:
+        t = self.traces_table(keys)
+        if t is None:
             return pd.DataFrame({n: pd.Series(dtype=object) for n in TRACES_SCHEMA.names})
-        return pa.concat_tables(tables).to_pandas()
+        return t.to_pandas()
+
+    def traces_table(self, keys: Iterable[str] | None = None) -> pa.Table | None:
+        """Trace rows of the given runs (all when None): a run's trace fragment if it has one,
+        else its rows in the packs; None when there is none."""
+        if keys is None:
+            paths = sorted(self.traces_dir.glob("*.parquet")) if self.traces_dir.is_dir() else []
+        else:
+            keys = set(keys)
+            paths = [p for k in sorted(keys) if (p := self.traces_dir / f"{k}.parquet").exists()]
+        frag = None
+        if paths:
+            frag = self._read_dataset(TRACES_SCHEMA.names, paths, TRACES_SCHEMA)
+            if frag is None:
+                tables = [t for p in paths if (t := self._read(p, TRACES_SCHEMA))]
+                frag = pa.concat_tables(tables) if tables else None
+        have = {p.stem for p in paths}
+        rest = None if keys is None else {k for k in keys if k not in have}
+        packed = None if rest is not None and not rest else self._pack_table(
+            "traces", TRACES_SCHEMA.names, rest)
+        if packed is not None and keys is None and have:
+            import pyarrow.compute as pc
+
+            packed = packed.filter(pc.invert(pc.is_in(
+                packed["run_key"], value_set=pa.array(sorted(have), pa.string()))))
+        tables = [t.cast(TRACES_SCHEMA) for t in (packed, frag) if t is not None]
+        return pa.concat_tables(tables) if tables else None
 
     def environments(self) -> dict[str, dict[str, Any]]:
         out = {}
@@ -253,6 +348,57 @@ class Store:
         return out
 
     def delete(self, keys: Iterable[str]) -> None:
+        """Remove runs: their fragments, and their rows from the packs (rewritten)."""
+        import pyarrow.compute as pc
+
+        keys = set(keys)
         for k in keys:
             (self.runs_dir / f"{k}.parquet").unlink(missing_ok=True)
             (self.traces_dir / f"{k}.parquet").unlink(missing_ok=True)
+        drop = pa.array(sorted(keys), pa.string())
+        for kind, schema in (("traces", TRACES_SCHEMA), ("runs", RUNS_SCHEMA)):
+            for p in self._packs(kind):
+                t = self._read(p, schema)
+                if t is None:
+                    continue
+                mask = pc.is_in(t["run_key"], value_set=drop)
+                if pc.any(mask).as_py():
+                    _write_atomic(t.filter(pc.invert(mask)), p)
+
+    def compact(self) -> tuple[int, int]:
+        """Merge every readable fragment and pack into one pack per kind; return (runs in the
+        new pack, fragments removed). Unreadable fragments stay where they are (reported).
+
+        Safe against an interruption and against readers: the new packs are complete on disk
+        (written to a temporary file, renamed) before anything they replace is removed, and a
+        leftover fragment reads as the same run as its pack row.
+        """
+        import time
+
+        self.problems = []
+        run_paths = sorted(self.runs_dir.glob("*.parquet")) if self.runs_dir.is_dir() else []
+        runs = self.runs_table(heavy=True)
+        unreadable = {Path(f) for f, _ in self.problems}
+        keys = set(runs["run_key"].to_pylist())
+        old_packs = self._packs("runs") + self._packs("traces")
+        trace_paths = [p for p in (sorted(self.traces_dir.glob("*.parquet"))
+                                   if self.traces_dir.is_dir() else []) if p.stem in keys]
+        traces = self.traces_table(keys)
+        stamp = f"{time.strftime('%Y%m%dT%H%M%S')}-{os.getpid()}"
+        self.packs_dir.mkdir(parents=True, exist_ok=True)
+        tr_table = traces if traces is not None else TRACES_SCHEMA.empty_table()
+        new_tr = self.packs_dir / f"traces-{stamp}.parquet"
+        new_runs = self.packs_dir / f"runs-{stamp}.parquet"
+        _write_atomic(tr_table, new_tr)
+        _write_atomic(runs.cast(RUNS_SCHEMA), new_runs)
+        removed = 0
+        for p in run_paths:
+            if p not in unreadable and p.stem in keys:
+                p.unlink(missing_ok=True)
+                removed += 1
+        for p in trace_paths:
+            p.unlink(missing_ok=True)
+        for p in old_packs:
+            if p not in (new_tr, new_runs):
+                p.unlink(missing_ok=True)
+        return runs.num_rows, removed

@@ -18,9 +18,13 @@ an NLP: everything comes from the store.
 from __future__ import annotations
 
 import datetime as _dt
+import time
 from collections.abc import Callable, Iterable
+from concurrent.futures import Executor
 from dataclasses import dataclass, field
 from pathlib import Path
+
+import pandas as pd
 
 from robobench.bench.store import Store
 from robobench.errors import BadInput
@@ -77,15 +81,28 @@ def _study_order(studies: Iterable[str]) -> list[str]:
     return sorted(studies, key=lambda s: (s == "adhoc", s))
 
 
-def build_report(results_dir: str | Path, out_dir: str | Path, *, strict: bool = False) -> Path:
+def build_report(results_dir: str | Path, out_dir: str | Path, *, strict: bool = False,
+                 jobs: int = 1) -> Path:
     """Read the store at ``results_dir`` and write ``out_dir``/index.html; return its path.
 
     :func:`write_report` does the work and also says which sections failed.
     """
-    return write_report(results_dir, out_dir, strict=strict).index
+    return write_report(results_dir, out_dir, strict=strict, jobs=jobs).index
 
 
-def write_report(results_dir: str | Path, out_dir: str | Path, *, strict: bool = False
+def _pool(jobs: int) -> Executor | None:
+    """Worker processes that save the figures (matplotlib drawing is most of a report's time
+    and is independent per figure); None for jobs <= 1: everything in this process."""
+    if jobs <= 1:
+        return None
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    return ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("fork"))
+
+
+def write_report(results_dir: str | Path, out_dir: str | Path, *, strict: bool = False,
+                 jobs: int = 1, progress: Callable[[str], None] | None = None
                  ) -> ReportOutcome:
     """Read the store at ``results_dir`` and write ``out_dir``/index.html.
 
@@ -98,8 +115,12 @@ def write_report(results_dir: str | Path, out_dir: str | Path, *, strict: bool =
     if not root.is_dir():
         raise BadInput(f"no results store at {root}: run `robobench run` or `robobench suite` "
                        f"first, or pass --results DIR")
+    say = progress or (lambda _msg: None)
+    t0 = time.perf_counter()
     store = Store(root)
     raw = store.runs()
+    say(f"read {len(raw)} runs ({store.fragment_count()} fragment files) in "
+        f"{time.perf_counter() - t0:.1f} s")
     if raw.empty:
         why = ""
         if store.problems:
@@ -115,11 +136,34 @@ def write_report(results_dir: str | Path, out_dir: str | Path, *, strict: bool =
         (out / "figures").mkdir(exist_ok=True)
     except OSError as exc:
         raise BadInput(f"cannot write the report to {out}: {exc.strerror or exc}") from None
-    ctx = ReportContext(store, runs, out)
+    pool = _pool(jobs)
+    try:
+        return _draw(store, runs, root, out, pool, strict, say, problems_runs)
+    finally:
+        if pool is not None:
+            pool.shutdown(wait=True, cancel_futures=True)
 
+
+def _draw(store: Store, runs: pd.DataFrame, root: Path, out: Path, pool: Executor | None,
+          strict: bool, say: Callable[[str], None],
+          problems_runs: list[tuple[str, str]]) -> ReportOutcome:
+    """Draw every section (figures saved by ``pool`` when given) and write the page."""
+    ctx = ReportContext(store, runs, out, pool=pool)
+    ctx.strict = strict
+    studies = _study_order(runs["study"].unique())
+    names = registered_sections()
+    total = 1 + len(studies) + len(names)
+    step = iter(range(1, total + 1))
+    t0 = time.perf_counter()
+
+    def tick(what: str) -> None:
+        say(f"[{next(step)}/{total}] {what} ({time.perf_counter() - t0:.1f} s)")
+
+    tick("overview")
     sections = [H.PageSection("overview", "Overview", _run_section(
         ctx, "Overview", section_overview, strict))]
-    for study in _study_order(runs["study"].unique()):
+    for study in studies:
+        tick(f"study {study}")
         df = runs[runs["study"] == study]
         try:
             sections += study_sections(ctx, study, df)
@@ -131,11 +175,16 @@ def write_report(results_dir: str | Path, out_dir: str | Path, *, strict: bool =
             sections.append(H.PageSection(slug(f"study-{study}"), f"Study: {study}",
                                           H.error_box(f"This study ({study}) could not be "
                                                       f"drawn", [msg])))
-    for name in registered_sections():
+    for name in names:
         s = get_section(name)
+        tick(f"section {s.title}")
         sections.append(H.PageSection(slug(f"section-{name}"), s.title,
                                       _run_section(ctx, s.title, s.fn, strict)))
 
+    if ctx.figures_pending():
+        say(f"waiting for {ctx.figures_pending()} figure(s) being saved by the workers")
+    sections = [H.PageSection(p.anchor, p.title, ctx.resolve(p.body), p.level)
+                for p in sections]
     unreadable = problems_runs + [p for p in store.problems if p not in problems_runs]
     preface = H.warning_box(
         f"{len(unreadable)} store fragment(s) could not be read and are left out",

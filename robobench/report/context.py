@@ -8,8 +8,10 @@ run counts and record every file written (the next build removes exactly those f
 
 from __future__ import annotations
 
+import pickle
 import re
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
+from concurrent.futures import Executor, Future
 from pathlib import Path
 
 import pandas as pd
@@ -33,7 +35,13 @@ class ReportContext:
     removes exactly them before writing its own (nothing else in the output dir is touched).
     """
 
-    def __init__(self, store: Store, runs: pd.DataFrame, out_dir: Path):
+    def __init__(self, store: Store, runs: pd.DataFrame, out_dir: Path,
+                 pool: Executor | None = None,
+                 progress: Callable[[str], None] | None = None):
+        self.pool = pool  # figures are saved in its worker processes when given
+        self.strict = False  # build.py sets it: a figure that fails in a worker re-raises
+        self.progress = progress
+        self._pending: dict[str, tuple[Future[bytes], str, str, int, list[str]]] = {}
         self.store = store
         self.runs = runs
         self.out_dir = out_dir
@@ -66,8 +74,12 @@ class ReportContext:
         return self._heavy
 
     def with_x(self, df: pd.DataFrame) -> pd.DataFrame:
-        """The rows of ``df`` with the stored x attached (the heavy columns are read once)."""
-        return df.merge(self.runs_heavy()[["run_key", "x"]], on="run_key", how="left")
+        """The rows of ``df`` with the stored x attached (read for these runs only: the
+        store's other heavy columns are never scanned for it)."""
+        if self._heavy is not None:
+            return df.merge(self._heavy[["run_key", "x"]], on="run_key", how="left")
+        xs = self.store.runs_table(["run_key", "x"], keys=set(df["run_key"])).to_pandas()
+        return df.merge(xs, on="run_key", how="left")
 
     def tagged(self, tag: str) -> pd.DataFrame:
         """The runs whose problem carries ``tag`` (problems.registry.PROBLEM_TAGS).
@@ -93,17 +105,46 @@ class ReportContext:
     def figure(self, fig: Figure | None, name: str, caption: str, n_runs: int) -> str:
         """Save ``fig`` as figures/<name>.png and .svg and return its captioned HTML.
 
-        The caption always ends with the number of runs behind the figure.
+        The caption always ends with the number of runs behind the figure. With a pool the
+        figure is saved by a worker process and the returned HTML is a placeholder that
+        :meth:`resolve` replaces once the PNG exists.
         """
         if fig is None:
             return H.nodata(f"Nothing to draw for {name}.")
         stem = self._unique(name, "fig")
-        png = F.save_figure(fig, self.fig_dir / stem)
         self.written += [self.fig_dir / f"{stem}.png", self.fig_dir / f"{stem}.svg"]
         self._fig_no += 1
         text = f"{caption.rstrip()} Based on {n_runs} run{'s' if n_runs != 1 else ''}."
-        return H.figure(png, text, self._fig_no,
-                        [f"figures/{stem}.png", f"figures/{stem}.svg"])
+        files = [f"figures/{stem}.png", f"figures/{stem}.svg"]
+        if self.pool is None:
+            png = F.save_figure(fig, self.fig_dir / stem)
+            return H.figure(png, text, self._fig_no, files)
+        self.fig_dir.mkdir(parents=True, exist_ok=True)
+        token = f"<!--robobench-figure-{self._fig_no}-->"
+        fut = self.pool.submit(F.render_pickled, pickle.dumps(fig), str(self.fig_dir / stem))
+        self._pending[token] = (fut, stem, text, self._fig_no, files)
+        return token
+
+    def resolve(self, html: str) -> str:
+        """``html`` with every figure placeholder replaced by its figure (waiting for the
+        workers); a figure that could not be saved becomes an error box and a warning."""
+        for token, (fut, stem, text, number, files) in list(self._pending.items()):
+            if token not in html:
+                continue
+            try:
+                fig_html = H.figure(fut.result(), text, number, files)
+            except Exception as exc:
+                if self.strict:
+                    raise
+                msg = f"figure {stem!r} failed: {type(exc).__name__}: {exc}".splitlines()[0]
+                self.warnings.append(msg)
+                fig_html = H.error_box(f"Figure {number} could not be drawn", [msg])
+            html = html.replace(token, fig_html)
+            del self._pending[token]
+        return html
+
+    def figures_pending(self) -> int:
+        return sum(1 for f, *_ in self._pending.values() if not f.done())
 
     def csv(self, df: pd.DataFrame, name: str, where: str = "tables") -> str:
         """Write ``df`` to <where>/<name>.csv; return its path relative to the page."""

@@ -87,6 +87,16 @@ def _positive_data(ax: object, which: str) -> bool | None:
     return bool(np.any(np.isfinite(v) & (v > 0)))
 
 
+def render_pickled(blob: bytes, stem: str) -> bytes:
+    """Save a pickled figure as ``stem``.png/.svg and return the PNG bytes: what a report's
+    worker process runs, so that figures are drawn in parallel with the sections."""
+    import pickle
+
+    fig = pickle.loads(blob)
+    FigureCanvasAgg(fig)
+    return save_figure(fig, Path(stem))
+
+
 def _log(ax: object, which: str = "y") -> bool:
     """Make an axis logarithmic, with decade ticks only (minor tick labels cost half of a
     figure's drawing time and carry nothing the grid does not show); return True if it is.

@@ -284,6 +284,31 @@ def _first_f(traces: pd.DataFrame) -> pd.Series:
     return tr.groupby("run_key")["f"].first().astype(float)
 
 
+def _trace_arrays(traces: pd.DataFrame, budget: str
+                  ) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Per run_key with real ``budget`` counts: (f, inf_pr, cumulative count) arrays in row
+    order. A row without a count carries the previous one (cumulative by contract); rows
+    before the first count are -inf, so they never qualify. One sort and one pass over the
+    whole frame instead of a group-by per run (the thesis store has 160 000 trace rows)."""
+    if traces.empty:
+        return {}
+    tr = traces.sort_values(["run_key", "row"], kind="stable")
+    keys = tr["run_key"].to_numpy(object)
+    f = pd.to_numeric(tr["f"], errors="coerce").to_numpy(float)
+    pr = pd.to_numeric(tr["inf_pr"], errors="coerce").to_numpy(float)
+    cnt = pd.to_numeric(tr[budget], errors="coerce").to_numpy(float)
+    bounds = np.flatnonzero(keys[1:] != keys[:-1]) + 1
+    out = {}
+    for lo, hi in zip(np.r_[0, bounds], np.r_[bounds, len(keys)], strict=True):
+        c = cnt[lo:hi]
+        fin = np.isfinite(c)
+        if not fin.any():
+            continue  # no count of this kind: judged on the run's total
+        out[str(keys[lo])] = (f[lo:hi], pr[lo:hi],
+                              np.fmax.accumulate(np.where(fin, c, -np.inf)))
+    return out
+
+
 def data_profile_times(runs: pd.DataFrame, traces: pd.DataFrame, tau: float = 1e-3,
                        feas_tol: float = 1e-6, config_col: str = "config",
                        configs: list[str] | None = None, budget: str = "n_grad",
@@ -317,23 +342,17 @@ def data_profile_times(runs: pd.DataFrame, traces: pd.DataFrame, tau: float = 1e
     scale = scale.where(~bad, np.maximum(1.0, f_l.abs()))
     df["_thr"] = f_l + tau * scale
 
-    by_key: dict[str, pd.DataFrame] = {}
-    if not traces.empty:
-        tr = traces[traces["run_key"].isin(df["run_key"][solved])]
-        by_key = {k: g.sort_values("row") for k, g in tr.groupby("run_key")}
+    spans = _trace_arrays(traces[traces["run_key"].isin(set(df["run_key"][solved]))]
+                          if not traces.empty else traces, budget)
     out = np.full(len(df), np.inf)
     totals = pd.to_numeric(df[total_col], errors="coerce").astype(float)
     for i, (key, ok, thr, fin, ng) in enumerate(zip(df["run_key"], solved, df["_thr"], f,
                                                     totals, strict=True)):
         if not ok or not np.isfinite(thr):
             continue
-        g = by_key.get(key)
-        if g is not None and len(g) and trace_has_counts(g, budget):
-            tf = pd.to_numeric(g["f"], errors="coerce").to_numpy(float)
-            tp = pd.to_numeric(g["inf_pr"], errors="coerce").to_numpy(float)
-            tg = pd.to_numeric(g[budget], errors="coerce").to_numpy(float)
-            # cumulative by contract; a row without a count carries the previous one
-            tg = np.fmax.accumulate(np.where(np.isfinite(tg), tg, -np.inf))
+        arrays = spans.get(key)
+        if arrays is not None:
+            tf, tp, tg = arrays
             hit = np.flatnonzero((tf <= thr) & (tp <= feas_tol) & np.isfinite(tg))
             if hit.size:
                 out[i] = max(tg[hit[0]], METRIC_FLOOR["n_grad"])
