@@ -208,3 +208,13 @@ def test_a_reader_that_stops_early_is_no_error():
                            "problems --no-sizes | true"], capture_output=True, text=True,
                           timeout=120)
     assert proc.returncode == 0 and proc.stderr == "", proc.stderr
+
+
+def test_verified_and_solved_columns_print_their_own_values():
+    """Issue 10 item 3: the column headed 'verified' printed `solved`; each column shows its
+    own stored value (hs071 by SLSQP: verified, but not a solved local solution)."""
+    lines = table_lines(RUN_TABLE, ROWS, None, PROBLEM)
+    head = lines[0].split()
+    cells = lines[4].split()
+    assert cells[0] == "hs071"
+    assert cells[head.index("verified")] == "yes" and cells[head.index("solved")] == "no"
