@@ -96,9 +96,16 @@ def profile_block(ctx: ReportContext, df: pd.DataFrame, stem: str, what: str) ->
     graded = P.configs_with_counts(df, None, configs)
     traced = P.configs_with_counts(df, traces, configs)
     parts = [_perf(ctx, df, configs, stem, what, "wall_time", "wall time", "solved", [])]
-    for success in ("solved", "best"):
+    dropped = [c for c in configs if c not in graded]
+    parts.append(_perf(ctx, df, graded, stem, what, "n_grad", "gradient evaluations",
+                       "solved", dropped))
+    if (df["best"] == df["solved"]).all():
+        parts.append(H.paragraph("The performance profile on gradient evaluations with success "
+                                 "= best is the one above: every solved run of this study is "
+                                 "best (within tolerance of the best known f)."))
+    else:
         parts.append(_perf(ctx, df, graded, stem, what, "n_grad", "gradient evaluations",
-                           success, [c for c in configs if c not in graded]))
+                           "best", dropped))
     parts.append(_data(ctx, df, traces, traced, stem, what, "n_grad",
                        [c for c in configs if c not in traced]))
     if len(traced) < len(configs):
