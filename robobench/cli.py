@@ -280,15 +280,17 @@ def suite(name: str, timeout: float | None, dry_run: bool, only_solvers: tuple[s
 @click.option("-j", "--jobs", default=2, show_default=True, type=click.IntRange(1, 64),
               help="worker processes that save the figures (1: all in this process)")
 @click.option("--quiet", "-q", is_flag=True, help="no progress lines on stderr")
+@click.option("--svg/--no-svg", default=True, show_default=True,
+              help="also write every figure as SVG (about a third of the drawing time)")
 @guarded
-def report(results: str, out: str, jobs: int, quiet: bool) -> None:
+def report(results: str, out: str, jobs: int, quiet: bool, svg: bool) -> None:
     """Write reports/index.html (self-contained) and the figures from the store.
 
     Exits 1 (after writing everything it can) when a section could not be drawn or a store
     fragment could not be read; both are listed on stderr and at the top of the page."""
     from robobench.report.build import write_report
 
-    res = write_report(results, out, jobs=jobs,
+    res = write_report(results, out, jobs=jobs, svg=svg,
                        progress=None if quiet else lambda m: click.echo(m, err=True))
     for path, why in res.unreadable:
         click.echo(f"warning: skipped unreadable fragment {path}: {why}", err=True)

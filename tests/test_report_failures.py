@@ -111,3 +111,20 @@ def test_plot_of_a_run_without_dual_infeasibility(tmp_path: Path):
                                     str(tmp_path / "res"), "--out", str(tmp_path / "p.png")])
     assert res.exit_code == 0, res.output
     assert (tmp_path / "p.png").is_file() and (tmp_path / "p.svg").is_file()
+
+
+def test_parallel_report_matches_in_process_and_no_svg(tmp_path: Path):
+    """-j 2 saves the figures in worker processes: same page content as -j 1; --no-svg
+    writes PNGs only, and the manifest lists what was written."""
+    store_with_timed_out_group(tmp_path / "res")
+    one = write_report(tmp_path / "res", tmp_path / "one", jobs=1)
+    two = CliRunner().invoke(main, ["report", "--results", str(tmp_path / "res"), "--out",
+                                    str(tmp_path / "two"), "-j", "2", "--no-svg"])
+    assert two.exit_code == 0, two.output
+    assert "[1/" in two.output  # progress lines
+    a, b = one.index.read_text(), (tmp_path / "two" / "index.html").read_text()
+    assert a.count("<img ") == b.count("<img ") > 0 and "robobench-figure-" not in b
+    figs = tmp_path / "two" / "figures"
+    assert list(figs.glob("*.png")) and not list(figs.glob("*.svg"))
+    manifest = (figs / "MANIFEST.txt").read_text()
+    assert ".png" in manifest and ".svg" not in manifest

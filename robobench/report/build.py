@@ -102,8 +102,8 @@ def _pool(jobs: int) -> Executor | None:
 
 
 def write_report(results_dir: str | Path, out_dir: str | Path, *, strict: bool = False,
-                 jobs: int = 1, progress: Callable[[str], None] | None = None
-                 ) -> ReportOutcome:
+                 jobs: int = 1, progress: Callable[[str], None] | None = None,
+                 svg: bool = True) -> ReportOutcome:
     """Read the store at ``results_dir`` and write ``out_dir``/index.html.
 
     Also writes every figure as figures/*.png and *.svg, the profile curves as figures/*.csv
@@ -138,7 +138,7 @@ def write_report(results_dir: str | Path, out_dir: str | Path, *, strict: bool =
         raise BadInput(f"cannot write the report to {out}: {exc.strerror or exc}") from None
     pool = _pool(jobs)
     try:
-        return _draw(store, runs, root, out, pool, strict, say, problems_runs)
+        return _draw(store, runs, root, out, pool, strict, say, problems_runs, svg)
     finally:
         if pool is not None:
             pool.shutdown(wait=True, cancel_futures=True)
@@ -146,10 +146,11 @@ def write_report(results_dir: str | Path, out_dir: str | Path, *, strict: bool =
 
 def _draw(store: Store, runs: pd.DataFrame, root: Path, out: Path, pool: Executor | None,
           strict: bool, say: Callable[[str], None],
-          problems_runs: list[tuple[str, str]]) -> ReportOutcome:
+          problems_runs: list[tuple[str, str]], svg: bool = True) -> ReportOutcome:
     """Draw every section (figures saved by ``pool`` when given) and write the page."""
     ctx = ReportContext(store, runs, out, pool=pool)
     ctx.strict = strict
+    ctx.svg = svg
     studies = _study_order(runs["study"].unique())
     names = registered_sections()
     total = 1 + len(studies) + len(names)

@@ -40,6 +40,7 @@ class ReportContext:
                  progress: Callable[[str], None] | None = None):
         self.pool = pool  # figures are saved in its worker processes when given
         self.strict = False  # build.py sets it: a figure that fails in a worker re-raises
+        self.svg = True  # also write figures/*.svg (build.py: --no-svg turns it off)
         self.progress = progress
         self._pending: dict[str, tuple[Future[bytes], str, str, int, list[str]]] = {}
         self.store = store
@@ -112,16 +113,18 @@ class ReportContext:
         if fig is None:
             return H.nodata(f"Nothing to draw for {name}.")
         stem = self._unique(name, "fig")
-        self.written += [self.fig_dir / f"{stem}.png", self.fig_dir / f"{stem}.svg"]
+        exts = ("png", "svg") if self.svg else ("png",)
+        self.written += [self.fig_dir / f"{stem}.{e}" for e in exts]
         self._fig_no += 1
         text = f"{caption.rstrip()} Based on {n_runs} run{'s' if n_runs != 1 else ''}."
-        files = [f"figures/{stem}.png", f"figures/{stem}.svg"]
+        files = [f"figures/{stem}.{e}" for e in exts]
         if self.pool is None:
-            png = F.save_figure(fig, self.fig_dir / stem)
+            png = F.save_figure(fig, self.fig_dir / stem, self.svg)
             return H.figure(png, text, self._fig_no, files)
         self.fig_dir.mkdir(parents=True, exist_ok=True)
         token = f"<!--robobench-figure-{self._fig_no}-->"
-        fut = self.pool.submit(F.render_pickled, pickle.dumps(fig), str(self.fig_dir / stem))
+        fut = self.pool.submit(F.render_pickled, pickle.dumps(fig), str(self.fig_dir / stem),
+                               self.svg)
         self._pending[token] = (fut, stem, text, self._fig_no, files)
         return token
 

@@ -50,8 +50,9 @@ def _hex(rgba: tuple[float, ...]) -> str:
     return "#" + "".join(f"{int(round(255 * v)):02x}" for v in rgba[:3])
 
 
-def save_figure(fig: Figure, stem: Path) -> bytes:
-    """Write ``stem.png`` and ``stem.svg``; return the PNG bytes (for embedding).
+def save_figure(fig: Figure, stem: Path, svg: bool = True) -> bytes:
+    """Write ``stem.png`` and (unless ``svg`` is False) ``stem.svg``; return the PNG bytes
+    (for embedding). The SVG is about a third of a figure's saving time.
 
     SVG metadata has no date, so an unchanged store gives byte-identical SVGs.
     """
@@ -61,6 +62,8 @@ def save_figure(fig: Figure, stem: Path) -> bytes:
     fig.savefig(buf, format="png", dpi=DPI)
     data = buf.getvalue()
     stem.with_suffix(".png").write_bytes(data)
+    if not svg:
+        return data
     fig.set_layout_engine("none")  # keep the layout just computed: the SVG needs no second pass
     fig.savefig(stem.with_suffix(".svg"), format="svg", metadata={"Date": None})
     return data
@@ -87,14 +90,14 @@ def _positive_data(ax: object, which: str) -> bool | None:
     return bool(np.any(np.isfinite(v) & (v > 0)))
 
 
-def render_pickled(blob: bytes, stem: str) -> bytes:
+def render_pickled(blob: bytes, stem: str, svg: bool = True) -> bytes:
     """Save a pickled figure as ``stem``.png/.svg and return the PNG bytes: what a report's
     worker process runs, so that figures are drawn in parallel with the sections."""
     import pickle
 
     fig = pickle.loads(blob)
     FigureCanvasAgg(fig)
-    return save_figure(fig, Path(stem))
+    return save_figure(fig, Path(stem), svg)
 
 
 def _log(ax: object, which: str = "y") -> bool:
