@@ -112,3 +112,14 @@ def test_never_run_pairs_are_not_failures(tmp_path: Path):
     b = prof[(prof["config"] == "B") & np.isfinite(prof["tau"])]
     assert b[["tau", "rho"]].values.tolist() == [[1.0, 0.5], [2.0, 1.0]]
     assert "1 instances run by only some configs are left out" in index.read_text()
+
+
+def test_a_disturbed_cost_is_one_nlp_per_seed():
+    """Warm starts: each seed draws another disturbance direction, so another NLP with its
+    own optimum; the reference is not the lowest f over every seed."""
+    df = frame(dict(start="warm", disturbance=0.1, seed=0, f=0.13),
+               dict(start="warm", disturbance=0.1, seed=1, f=0.38, solver="B"),
+               dict(start="warm", disturbance=0.1, seed=1, f=0.38005, solver="A"),
+               dict(start="random", seed=2, f=0.5), dict(start="random", seed=3, f=0.4))
+    assert df["f_ref"].tolist() == [0.13, 0.38, 0.38, 0.4, 0.4]
+    assert df["best"].tolist() == [True, True, True, False, True]

@@ -6,8 +6,8 @@
 - **best** adds the objective: a solved run whose ``f`` is at most ``f_ref + BEST_RTOL *
   max(1, |f_ref|)``. ``f_ref`` is the problem's best known value (the store's ``f_best``) when
   it has one, otherwise the lowest ``f`` among the solved runs of every solver of the study
-  on the same NLP (problem, formulation, disturbance; any start), which is what the Moré-Wild
-  data profile's ``f_L`` is too. A run below a known value by more than the tolerance is also
+  on the same NLP (problem, formulation, disturbance and, for a disturbed cost, the seed that
+  drew its direction; any start), which is what the Moré-Wild data profile's ``f_L`` is too. A run below a known value by more than the tolerance is also
   *best* (the known value was beaten, and the run is verified).
 - A problem whose best known value is an **unattained infimum** (tag ``unattained-infimum``,
   e.g. mpcc-dempe: f -> 28.25 only as a multiplier runs to infinity) has no local solution
@@ -27,7 +27,8 @@ BEST_RTOL = 1e-4
 FEAS_TOL = 1e-6
 #: the problem tag of a best known value that no feasible point attains
 UNATTAINED_TAG = "unattained-infimum"
-#: the columns the reference is taken over (the NLP, whatever the start)
+#: the columns the reference is taken over (the NLP, whatever the start); the seed joins them
+#: when the cost is disturbed, since it draws the disturbance's direction (docs/results.md)
 NLP_COLS: tuple[str, ...] = ("study", "problem", "formulation", "disturbance")
 
 MEASURES: dict[str, str] = {
@@ -54,7 +55,8 @@ def add_best(df: pd.DataFrame) -> pd.DataFrame:
     f = pd.to_numeric(df["f"], errors="coerce").astype(float)
     known = pd.to_numeric(df["f_best"], errors="coerce").astype(float)
     solved = df["solved"].astype(bool) & np.isfinite(f)
-    keys = [df[c] for c in NLP_COLS]
+    dist = pd.to_numeric(df["disturbance"], errors="coerce").fillna(0.0)
+    keys = [df[c] for c in NLP_COLS] + [df["seed"].where(dist != 0, -1)]
     study_best = f.where(solved).groupby(keys).transform("min")
     inf = df["problem_name"].isin(unattained_problems(df["problem_name"]))
     ref = known.where(np.isfinite(known), study_best)
