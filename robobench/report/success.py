@@ -7,8 +7,9 @@
   max(1, |f_ref|)``. ``f_ref`` is the problem's best known value (the store's ``f_best``) when
   it has one, otherwise the lowest ``f`` among the solved runs of every solver of the study
   on the same NLP (problem, formulation, disturbance and, for a disturbed cost, the seed that
-  drew its direction; any start), which is what the Moré-Wild data profile's ``f_L`` is too. A run below a known value by more than the tolerance is also
-  *best* (the known value was beaten, and the run is verified).
+  drew its direction; any start), which is what the Moré-Wild data profile's ``f_L`` is
+  too. A run below a known value by more than the tolerance is also *best* (the known value
+  was beaten, and the run is verified).
 - A problem whose best known value is an **unattained infimum** (tag ``unattained-infimum``,
   e.g. mpcc-dempe: f -> 28.25 only as a multiplier runs to infinity) has no local solution
   that attains it, so ``solved`` cannot be the gate: a run there is *best* when it is
