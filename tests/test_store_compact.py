@@ -74,3 +74,13 @@ def test_compact_command_leaves_unreadable_fragments(tmp_path: Path):
     assert len(st.runs()) == 6 and len(st.problems) == 1
     bad = CliRunner().invoke(main, ["compact", str(tmp_path / "nothing")])
     assert bad.exit_code == 2 and "no results store" in bad.output
+
+
+def test_hidden_temporary_files_are_not_fragments(tmp_path: Path):
+    """A write killed before its rename leaves `.tmp-*.parquet`: not a run, not a problem."""
+    st = filled(tmp_path / "res", 2)
+    (st.runs_dir / ".tmp-abc.parquet").write_bytes(b"half a file")
+    (st.traces_dir / ".tmp-def.parquet").write_bytes(b"half a file")
+    assert len(st.runs()) == 2 and not st.problems
+    assert ".tmp-abc" not in st.stored_keys() and st.fragment_count() == 2
+    assert len(st.traces()) == 4 and not st.problems

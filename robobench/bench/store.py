@@ -100,6 +100,14 @@ def _write_atomic(table: pa.Table, path: Path) -> None:
         raise
 
 
+def _fragments(d: Path) -> list[Path]:
+    """The fragment files of a directory, sorted; hidden names (``.tmp-*`` of a write that was
+    killed before its rename, ``_*``) are not fragments, as pyarrow.dataset also skips them."""
+    if not d.is_dir():
+        return []
+    return sorted(p for p in d.glob("*.parquet") if not p.name.startswith((".", "_")))
+
+
 def _coerce(value: Any, typ: pa.DataType) -> Any:
     if value is None:
         return None
@@ -160,7 +168,7 @@ class Store:
 
     def fragment_count(self) -> int:
         """How many one-run fragment files the store holds (``robobench compact`` merges them)."""
-        return (len(list(self.runs_dir.glob("*.parquet"))) if self.runs_dir.is_dir() else 0)
+        return len(_fragments(self.runs_dir))
 
     def ensure_writable(self) -> None:
         """Create the directories, or raise OSError with a clear message."""
@@ -202,8 +210,7 @@ class Store:
 
     # ------------------------------------------------------------------ reading
     def stored_keys(self) -> set[str]:
-        keys = ({p.stem for p in self.runs_dir.glob("*.parquet")} if self.runs_dir.is_dir()
-                else set())
+        keys = {p.stem for p in _fragments(self.runs_dir)}
         packed = self._pack_table("runs", ["run_key"])
         if packed is not None:
             keys |= set(packed["run_key"].to_pylist())
@@ -230,8 +237,7 @@ class Store:
         their fragments (two columns each), so planning a study costs what the study is, not
         what the store holds."""
         out: dict[str, tuple[str, bool]] = {}
-        present = ({p.stem for p in self.runs_dir.glob("*.parquet")} if self.runs_dir.is_dir()
-                   else set())
+        present = {p.stem for p in _fragments(self.runs_dir)}
         keys = list(keys)
         packed = self._pack_table("runs", ["run_key", *_STATUS_SCHEMA.names],
                                   {k for k in keys if k not in present})
@@ -264,7 +270,7 @@ class Store:
         schema = pa.schema([RUNS_SCHEMA.field(n) for n in names])
         frag = None
         if self.runs_dir.is_dir():
-            paths = (sorted(self.runs_dir.glob("*.parquet")) if keys is None else
+            paths = (_fragments(self.runs_dir) if keys is None else
                      [p for k in sorted(keys) if (p := self.runs_dir / f"{k}.parquet").exists()])
             frag = self._read_fragments(paths, names, schema) if paths else None
         packed = self._pack_table("runs", names, keys)
@@ -316,7 +322,7 @@ class Store:
         """Trace rows of the given runs (all when None): a run's trace fragment if it has one,
         else its rows in the packs; None when there is none."""
         if keys is None:
-            paths = sorted(self.traces_dir.glob("*.parquet")) if self.traces_dir.is_dir() else []
+            paths = _fragments(self.traces_dir)
         else:
             keys = set(keys)
             paths = [p for k in sorted(keys) if (p := self.traces_dir / f"{k}.parquet").exists()]
@@ -376,13 +382,12 @@ class Store:
         import time
 
         self.problems = []
-        run_paths = sorted(self.runs_dir.glob("*.parquet")) if self.runs_dir.is_dir() else []
+        run_paths = _fragments(self.runs_dir)
         runs = self.runs_table(heavy=True)
         unreadable = {Path(f) for f, _ in self.problems}
         keys = set(runs["run_key"].to_pylist())
         old_packs = self._packs("runs") + self._packs("traces")
-        trace_paths = [p for p in (sorted(self.traces_dir.glob("*.parquet"))
-                                   if self.traces_dir.is_dir() else []) if p.stem in keys]
+        trace_paths = [p for p in _fragments(self.traces_dir) if p.stem in keys]
         traces = self.traces_table(keys)
         stamp = f"{time.strftime('%Y%m%dT%H%M%S')}-{os.getpid()}"
         self.packs_dir.mkdir(parents=True, exist_ok=True)

@@ -19,7 +19,8 @@ def section_inner(ctx: ReportContext) -> str | None:
     inners = sorted(df["inner"].unique())
     colors = F.palette(inners)
     body = ctx.table(T.success_matrix(df, ["problem", "start"], "inner"),
-                     "Solved/total runs of solver 'al' per problem and start, by inner solver.")
+                     "Runs of solver 'al' per problem and start, by inner solver: "
+                     "solved/total · best.")
     cold = df[df["start"] != "warm"]
     if len(cold):
         body += ctx.figure(F.strip_box(cold, "n_grad", "inner", "panel", colors, inners),

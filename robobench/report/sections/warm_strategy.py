@@ -24,7 +24,8 @@ def section_warm_strategy(ctx: ReportContext) -> str | None:
                            "runs against the disturbance d; hollow markers: some runs at that "
                            "d unsolved.", int((df["disturbance"] > 0).sum()))
     body += ctx.table(T.success_matrix(df, ["problem", "disturbance"], "strategy"),
-                      "Solved/total runs per problem and disturbance, by warm-start strategy.",
+                      "Runs per problem and disturbance, by warm-start strategy: solved/total · "
+                      "best.",
                       csv_name="warm-strategy-success")
     m = T.metrics_table(df, ("problem", "strategy"))
     body += ctx.table(T.display_metrics(m, ("problem", "strategy")),
