@@ -50,8 +50,9 @@ def _hex(rgba: tuple[float, ...]) -> str:
     return "#" + "".join(f"{int(round(255 * v)):02x}" for v in rgba[:3])
 
 
-def save_figure(fig: Figure, stem: Path) -> bytes:
-    """Write ``stem.png`` and ``stem.svg``; return the PNG bytes (for embedding).
+def save_figure(fig: Figure, stem: Path, svg: bool = True) -> bytes:
+    """Write ``stem.png`` and (unless ``svg`` is False) ``stem.svg``; return the PNG bytes
+    (for embedding). The SVG is about a third of a figure's saving time.
 
     SVG metadata has no date, so an unchanged store gives byte-identical SVGs.
     """
@@ -61,17 +62,61 @@ def save_figure(fig: Figure, stem: Path) -> bytes:
     fig.savefig(buf, format="png", dpi=DPI)
     data = buf.getvalue()
     stem.with_suffix(".png").write_bytes(data)
+    if not svg:
+        return data
     fig.set_layout_engine("none")  # keep the layout just computed: the SVG needs no second pass
     fig.savefig(stem.with_suffix(".svg"), format="svg", metadata={"Date": None})
     return data
 
 
-def _log(ax: object, which: str = "y") -> None:
-    """A log axis with decade ticks only: minor tick labels cost half of a figure's drawing
-    time (text layout) and carry nothing the grid does not show."""
+def _positive_data(ax: object, which: str) -> bool | None:
+    """Whether the artists already drawn on ``ax`` hold a finite positive value on axis
+    ``which``; None when nothing is drawn yet (an empty axis can be made logarithmic)."""
+    vals: list[np.ndarray] = []
+    for line in ax.lines:  # type: ignore[attr-defined]
+        vals.append(np.asarray(line.get_ydata() if which == "y" else line.get_xdata(), float))
+    for coll in ax.collections:  # type: ignore[attr-defined]
+        if coll.get_transform() != ax.transData:  # type: ignore[attr-defined]
+            continue  # drawn in axes coordinates (e.g. strip_box's band of crosses)
+        off = np.asarray(coll.get_offsets(), float).reshape(-1, 2)
+        vals.append(off[:, 1] if which == "y" else off[:, 0])
+    for patch in ax.patches:  # type: ignore[attr-defined]
+        if hasattr(patch, "get_height"):
+            vals.append(np.asarray([patch.get_y() + patch.get_height() if which == "y"
+                                    else patch.get_x() + patch.get_width()], float))
+    if not vals:
+        return None
+    v = np.concatenate([x.ravel() for x in vals]) if vals else np.array([])
+    return bool(np.any(np.isfinite(v) & (v > 0)))
+
+
+def render_pickled(blob: bytes, stem: str, svg: bool = True) -> bytes:
+    """Save a pickled figure as ``stem``.png/.svg and return the PNG bytes: what a report's
+    worker process runs, so that figures are drawn in parallel with the sections."""
+    import pickle
+
+    fig = pickle.loads(blob)
+    FigureCanvasAgg(fig)
+    return save_figure(fig, Path(stem), svg)
+
+
+def _log(ax: object, which: str = "y") -> bool:
+    """Make an axis logarithmic, with decade ticks only (minor tick labels cost half of a
+    figure's drawing time and carry nothing the grid does not show); return True if it is.
+
+    When the values drawn on it are all NaN, zero or negative (e.g. a group whose runs all
+    timed out, a trace without that column) a log axis cannot be drawn (matplotlib raises
+    "Data cannot be log-scaled"): the axis stays linear and says so in the panel.
+    """
+    if _positive_data(ax, which) is False:
+        ax.text(0.5, 0.5, f"no positive {which} value to draw on a log axis",  # type: ignore
+                transform=ax.transAxes, ha="center", va="center",  # type: ignore[attr-defined]
+                fontsize=8, color="#777777")
+        return False
     axis = ax.yaxis if which == "y" else ax.xaxis  # type: ignore[attr-defined]
     (ax.set_yscale if which == "y" else ax.set_xscale)("log")  # type: ignore[attr-defined]
     axis.set_minor_locator(NullLocator())
+    return True
 
 
 def _restore_short_log_axes(fig: Figure) -> None:
