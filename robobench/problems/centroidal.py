@@ -105,6 +105,78 @@ class CentroidalModel:
         return ca.Function("hyq_dhg", [q, v, a], [dh])
 
 
+def limb_split_momentum(robot: Robot) -> tuple[ca.Function, ca.Function]:
+    """(q -> com, (q, v) -> h_G) written in the base frame, limb by limb.
+
+    The same quantities as ``Robot.com`` and ``Robot.centroidal_momentum`` (tested against
+    Pinocchio), a fraction of the expression size: in the base frame each body's centre
+    rho_i, orientation R_i and relative velocities depend on its own leg's 3 joints only, and
+    the base motion enters once. With p_b, R_b the base pose, omega the base angular velocity
+    in base axes (from the ZYX rates) and rho_c = sum m_i rho_i / m::
+
+        com   = p_b + R_b rho_c
+        h_lin = m (p_b' + R_b (omega x rho_c + rho_c'))
+        h_ang = R_b sum_i [m_i (rho_i - rho_c) x (omega x (rho_i - rho_c) + rho_i')
+                           + R_i I_i R_i^T (omega + omega_i)]
+
+    (omega_i: body i's angular velocity relative to the base, in base axes; the rho_c' term of
+    the relative velocities cancels in the sum). Half the instructions of the world-frame
+    version, and a tenth of its Lagrangian Hessian at a collocation point.
+    """
+    from robobench.problems.robots import forward_kinematics
+
+    model = robot.model
+    root = model.joints[1]
+    if root.shortname() != "JointModelComposite" or root.nq != 6:
+        raise ValueError(f"{robot.name}: the limb-split momentum needs a translation + ZYX base")
+    qs, poses = forward_kinematics(model)
+    q = ca.SX.sym("q", robot.nq)
+    v = ca.SX.sym("v", robot.nq)
+    qj = ca.vertcat(ca.DM.zeros(6, 1), q[6:])  # base at the origin: poses in base axes
+    rel = ca.Function("rel", [qs], [ca.horzcat(*[ca.horzcat(R, p) for R, p in poses])])(qj)
+    bodies = []
+    for i in range(1, model.njoints):
+        Y = model.inertias[i]
+        if Y.mass == 0.0:
+            continue
+        R, p = rel[:, 4 * i:4 * i + 3], rel[:, 4 * i + 3]
+        bodies.append((Y, R, p + ca.mtimes(R, ca.DM(np.asarray(Y.lever)))))
+    m = sum(Y.mass for Y, _, _ in bodies)
+    rho_c = sum((Y.mass * r for Y, _, r in bodies), ca.SX.zeros(3, 1)) / m
+    yaw, pitch, roll = q[3], q[4], q[5]
+    Rz = ca.vertcat(ca.horzcat(ca.cos(yaw), -ca.sin(yaw), 0), ca.horzcat(ca.sin(yaw),
+                    ca.cos(yaw), 0), ca.horzcat(0, 0, 1))
+    Ry = ca.vertcat(ca.horzcat(ca.cos(pitch), 0, ca.sin(pitch)), ca.horzcat(0, 1, 0),
+                    ca.horzcat(-ca.sin(pitch), 0, ca.cos(pitch)))
+    Rx = ca.vertcat(ca.horzcat(1, 0, 0), ca.horzcat(0, ca.cos(roll), -ca.sin(roll)),
+                    ca.horzcat(0, ca.sin(roll), ca.cos(roll)))
+    Rb = ca.mtimes(ca.mtimes(Rz, Ry), Rx)
+    # omega in base axes for R = Rz(yaw) Ry(pitch) Rx(roll): Rx' Ry' e_z yaw' + Rx' e_y pitch'
+    # + e_x roll'
+    omega = (ca.mtimes(ca.mtimes(Rx.T, Ry.T), ca.DM([0, 0, 1])) * v[3]
+             + ca.mtimes(Rx.T, ca.DM([0, 1, 0])) * v[4] + ca.DM([1, 0, 0]) * v[5])
+    # sum_i m_i e_i x (omega x e_i) = I_c omega with the parallel-axis theorem, and
+    # sum_i m_i e_i x rho_i' = sum_i m_i rho_i x rho_i' - m rho_c x rho_c': per-body terms
+    # about the base origin (one leg's joints each), one coupling through rho_c
+    inertia = ca.SX.zeros(3, 3)
+    spin = ca.SX.zeros(3, 1)
+    for Y, R, r in bodies:
+        rd = ca.jtimes(r, q, v)
+        Rd = ca.reshape(ca.jtimes(ca.reshape(R, 9, 1), q, v), 3, 3)
+        W = ca.mtimes(Rd, R.T)
+        om_i = ca.vertcat(W[2, 1], W[0, 2], W[1, 0])
+        Ib = ca.mtimes(ca.mtimes(R, ca.DM(np.asarray(Y.inertia))), R.T)
+        inertia = inertia + Y.mass * (ca.dot(r, r) * ca.SX.eye(3) - ca.mtimes(r, r.T)) + Ib
+        spin = spin + Y.mass * ca.cross(r, rd) + ca.mtimes(Ib, om_i)
+    rho_cd = ca.jtimes(rho_c, q, v)
+    inertia = inertia - m * (ca.dot(rho_c, rho_c) * ca.SX.eye(3) - ca.mtimes(rho_c, rho_c.T))
+    ang = ca.mtimes(inertia, omega) + spin - m * ca.cross(rho_c, rho_cd)
+    lin = m * (v[:3] + ca.mtimes(Rb, ca.cross(omega, rho_c) + rho_cd))
+    com = ca.Function("hyq_com_split", [q], [q[:3] + ca.mtimes(Rb, rho_c)])
+    hg = ca.Function("hyq_hg_split", [q, v], [ca.vertcat(lin, ca.mtimes(Rb, ang))])
+    return com, hg
+
+
 @functools.lru_cache(maxsize=1)
 def model() -> CentroidalModel:
     """The centroidal model of ``hyq-float`` (cached per process)."""
@@ -116,8 +188,8 @@ def model() -> CentroidalModel:
     P = ca.horzcat(*[robot.frame_position(foot)(q) for foot in robot.feet])
     feet = ca.Function("hyq_feet", [q], [P])
     feet_vel = ca.Function("hyq_feet_vel", [q, v], [ca.jtimes(P, q, v)])
-    return CentroidalModel(robot=robot, feet=feet, feet_vel=feet_vel, com=robot.com(),
-                           hg=robot.centroidal_momentum())
+    com, hg = limb_split_momentum(robot)
+    return CentroidalModel(robot=robot, feet=feet, feet_vel=feet_vel, com=com, hg=hg)
 
 
 def standing_state(robot: Robot | None = None) -> np.ndarray:

@@ -36,6 +36,7 @@ FAMILY_MODULES = (
     "robobench.problems.trajectory",
     "robobench.problems.contact",
     "robobench.problems.mpcc",
+    "robobench.problems.quadruped_walk",
 )
 
 #: problem sources: ``SOURCE:PATH`` ids whose problem is read from a file, SOURCE ->
@@ -100,6 +101,8 @@ PROBLEM_TAGS: dict[str, str] = {
     "trajectory": "a solution is an arm motion by collocation (ProblemDef.info['robot'] and "
                   "the collocation layout): end-effector path, contact forces, stick figures",
     "contact": "contacts modelled as complementarity pairs on a robot",
+    "locomotion": "a legged robot travels by collocation with contacts it chooses (gait "
+                  "metrics, gait diagram; ProblemDef.info['locomotion'])",
     "mpcc-test-set": "a classic MPCC test problem (MacMPEC and the like)",
     "same-optimum": "smooth, with one optimum every solver should reach (validation, C7)",
     "scaling": "its runs at several collocation sizes N are compared against N",

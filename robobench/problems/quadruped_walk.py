@@ -1,0 +1,284 @@
+"""HyQ finds its own gait: ``quadruped-walk`` (family ``traj``, tags locomotion + contact).
+
+Contact-implicit locomotion: no contact schedule, no foot reference. The floating-base HyQ
+(``hyq-float``) with the centroidal dynamics of :mod:`robobench.problems.centroidal` (state
+z = [q, c, k], control u = [q'', f], forces in body weights m g) in the study's collocation
+scheme (collocation.py), N intervals on [0, T], everything imposed at the 2 N collocation
+points. Per foot i (LF, RF, LH, RH) and collocation point, with h_i = z-coordinate of the
+foot (ground z = 0) and v_i its velocity:
+
+    0 <= f_n,i  ⟂  h_i >= 0                                 (the contact, one pair)
+    -K_CLEAR h_i <= v_x,i, v_y,i <= K_CLEAR h_i             (clearance law, 4 rows)
+    friction=noslip:  f_n,i v_x,i = f_n,i v_y,i = 0 (2 rows), |f_x|, |f_y| <= f_n (4 rows)
+    friction=cone:    |f_x,i|, |f_y,i| <= mu f_n,i          (linearised Coulomb pyramid, 4 rows)
+
+The clearance law lets a foot move sideways only as fast as K_CLEAR = 25 /s times its height
+(1 m/s at 4 cm): a foot on the ground has v_t = 0, and a foot that travels must lift. Without
+it a foot carrying nothing may skate along the ground at h = 0 (the pair holds), which is the
+first "gait" every solver found. The tangential bound on the force makes a lifted foot carry no
+tangential force either (|f_t| <= f_n); mu = 1 under noslip is wide enough never to bind a walk.
+
+Task: the base travels d along x in T seconds.
+- ``periodic=0``: start standing still at the reference posture (q_ref, CoM above the feet),
+  end standing still at the same posture shifted by d (every foot must step: HyQ's legs could
+  otherwise reach d = 0.3 m without stepping).
+- ``periodic=1``: one gait cycle, z(T) = z(0) + d e_x in q and c, z'(T) = z'(0); the start is
+  free but for the gauge base x(0) = x_ref, k(0) = 0.
+
+Cost (integrated by the scheme's quadrature)::
+
+    ∫ K_F ||f||^2 + K_V ||q'_joints||^2 + K_A ||q''||^2 + K_Q ||q_joints - q_ref||^2 dt
+      + h_grid K_TD sum_points sum_i v_z,i^2 / (1 + h_i / H_TD)
+
+effort (forces, joint velocities) plus a small regularisation (accelerations, posture) and a
+touchdown penalty: vertical foot speed near the ground costs, so feet land softly rather than
+hitting the ground at the last collocation point before contact.
+
+Start (the study's): standing still at the start pose, the weight shared by the least-norm
+static forces (:func:`static_forces`), zero acceleration. Random starts: that start plus a
+seeded uniform perturbation of +-START_RADIUS on every free variable (clipped to the bounds).
+
+Joint and orientation limits: the model's (URDF joints, HYQ_FLOAT_ANGLES), at the grid points;
+base x within [x_ref - 0.2, x_ref + d + 0.2], y within +-0.2 m.
+
+Size at the defaults (N = 20): n = 3 120 variables (N (4 * 24 + 2 * 30)), 160 pairs.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from robobench.errors import BadInput
+from robobench.nlp import INF, ProblemDef
+from robobench.problems import centroidal as cen
+from robobench.problems.collocation import (
+    OCP,
+    BoundaryConstraint,
+    Complementarity,
+    PathConstraint,
+    TerminalConstraint,
+    transcribe,
+)
+from robobench.problems.registry import ParamSpec, register_problem
+
+#: clearance law: |v_t| <= K_CLEAR h (1/s)
+K_CLEAR = 25.0
+#: cost weights (forces in body weights, velocities in rad/s or m/s)
+K_F = 1.0
+K_V = 1e-2
+K_A = 1e-5
+K_Q = 1e-2
+K_TD = 1e-1
+#: height scale of the touchdown penalty (m)
+H_TD = 0.02
+#: tangential force bound under friction=noslip, in units of the normal force
+MU_NOSLIP = 1.0
+#: largest normal force per foot (body weights)
+F_MAX = 3.0
+#: half-width of the random-start perturbation
+START_RADIUS = 0.05
+#: base x margin beyond [x_ref, x_ref + d] and y half-width (m)
+BASE_MARGIN = 0.2
+LEGS = ("LF", "RF", "LH", "RH")
+
+PARAMS = {
+    "d": ParamSpec(float, 0.3, "distance the base travels along x (m)", low=0.0, high=1.0),
+    "T": ParamSpec(float, 1.0, "horizon (s)", low=0.2, high=5.0),
+    "N": ParamSpec(int, 20, "collocation intervals", low=2, high=200),
+    "periodic": ParamSpec(int, 0, "1: one gait cycle (final state = initial, base shifted by d)",
+                          choices=(0, 1)),
+    "friction": ParamSpec(str, "noslip", "tangential contact: noslip (f_n v_t = 0) or cone "
+                          "(linearised Coulomb pyramid)", choices=("noslip", "cone")),
+    "mu": ParamSpec(float, 0.7, "friction coefficient of friction=cone", low=0.05, high=2.0),
+    "contacts": ParamSpec(str, "", "prescribed schedule (reference rows): per foot LF.RF.LH.RH "
+                          "a string of 1 (stance) / 0 (swing), one per collocation point; "
+                          "empty: the solver chooses"),
+}
+
+
+def _schedule(contacts: str, n_points: int) -> np.ndarray | None:
+    """The prescribed stance mask (4 x n_points) or None; BadInput on a malformed one."""
+    if not contacts:
+        return None
+    parts = contacts.split(".")
+    if len(parts) != 4 or any(len(p) != n_points or set(p) - {"0", "1"} for p in parts):
+        raise BadInput(f"problem 'quadruped-walk': contacts must be 4 strings of 0/1 of length "
+                       f"{n_points} (2 N) joined by '.', got {contacts!r}")
+    return np.array([[c == "1" for c in p] for p in parts])
+
+
+def static_forces(m: cen.CentroidalModel, q: np.ndarray) -> np.ndarray:
+    """Vertical foot forces (body weights, 12 entries) holding the robot still at q: the
+    least-norm solution of sum f = 1, sum (r_k - c) x f_k e_z = 0 (HyQ's CoM is not centred
+    between its feet, so a quarter of the weight on each foot would tip it)."""
+    r = np.asarray(m.feet(q))
+    c = np.asarray(m.com(q)).ravel()
+    A = np.vstack([np.ones(4), r[1] - c[1], r[0] - c[0]])
+    fz = np.linalg.lstsq(A, np.array([1.0, 0.0, 0.0]), rcond=None)[0]
+    if fz.min() <= 0:
+        raise ValueError(f"the standing posture cannot be held with pushing forces: {fz}")
+    return np.column_stack([np.zeros(4), np.zeros(4), fz]).reshape(-1)
+
+
+def _foot_rows(m: cen.CentroidalModel, friction: str, mu: float) -> list[PathConstraint]:
+    """Clearance law and friction rows per foot (module docstring), at the collocation points."""
+    rows: list[PathConstraint] = []
+
+    def fv(z: Any, zd: Any) -> tuple[Any, Any]:
+        q, qd = z[:cen.NQ], zd[:cen.NQ]
+        return m.feet(q), m.feet_vel(q, qd)
+
+    for i, leg in enumerate(LEGS):
+        def clear(z: Any, zd: Any, u: Any, w: Any, t: float, i: int = i) -> Any:
+            p, v = fv(z, zd)
+            hk = K_CLEAR * p[2, i]
+            return ca.vertcat(hk - v[0, i], hk + v[0, i], hk - v[1, i], hk + v[1, i])
+
+        rows.append(PathConstraint(clear, 0.0, INF, f"clearance {leg}", where="collocation"))
+        bound = MU_NOSLIP if friction == "noslip" else mu
+
+        def cone(z: Any, zd: Any, u: Any, w: Any, t: float, i: int = i, b: float = bound) -> Any:
+            f = u[cen.NQ + 3 * i:cen.NQ + 3 * i + 3]
+            return ca.vertcat(b * f[2] - f[0], b * f[2] + f[0], b * f[2] - f[1], b * f[2] + f[1])
+
+        rows.append(PathConstraint(cone, 0.0, INF, f"friction {leg}", where="collocation"))
+        if friction == "noslip":
+            def noslip(z: Any, zd: Any, u: Any, w: Any, t: float, i: int = i) -> Any:
+                _, v = fv(z, zd)
+                fn = u[cen.NQ + 3 * i + 2]
+                return ca.vertcat(fn * v[0, i], fn * v[1, i])
+
+            rows.append(PathConstraint(noslip, 0.0, 0.0, f"noslip {leg}", where="collocation"))
+    return rows
+
+
+def _cost(m: cen.CentroidalModel, q_ref: np.ndarray, h_grid: float) -> tuple[Any, Any]:
+    qj_ref = ca.DM(q_ref[6:])
+
+    def running(z: Any, zd: Any, u: Any, t: float) -> Any:
+        return (K_F * ca.sumsqr(u[cen.NQ:]) + K_V * ca.sumsqr(zd[6:cen.NQ])
+                + K_A * ca.sumsqr(u[:cen.NQ]) + K_Q * ca.sumsqr(z[6:cen.NQ] - qj_ref))
+
+    def touchdown(z: Any, zd: Any, u: Any, w: Any, t: float) -> Any:
+        p, v = m.feet(z[:cen.NQ]), m.feet_vel(z[:cen.NQ], zd[:cen.NQ])
+        return h_grid * K_TD * sum(v[2, i] ** 2 / (1 + p[2, i] / H_TD) for i in range(4))
+
+    return running, touchdown
+
+
+def _bounds(r: Any, d: float) -> tuple[np.ndarray, np.ndarray]:
+    lo = np.concatenate([r.lower, np.full(6, -INF)])
+    hi = np.concatenate([r.upper, np.full(6, INF)])
+    x_ref, y_ref = float(r.q_ref[0]), float(r.q_ref[1])
+    lo[0], hi[0] = x_ref - BASE_MARGIN, x_ref + d + BASE_MARGIN
+    lo[1], hi[1] = y_ref - BASE_MARGIN, y_ref + BASE_MARGIN
+    return lo, hi
+
+
+def _ends(ocp: OCP, z0: np.ndarray, d: float, periodic: int) -> None:
+    shift = np.zeros(cen.NZ)
+    shift[0] = shift[cen.NQ] = d
+    if periodic:
+        x_ref = float(z0[0])
+
+        def cycle(z0s: Any, zd0: Any, zT: Any, zdT: Any) -> Any:
+            return ca.vertcat(zT[:cen.NQ + 3] - z0s[:cen.NQ + 3] - ca.DM(shift[:cen.NQ + 3]),
+                              zdT - zd0, z0s[0] - x_ref, z0s[cen.NQ + 3:])
+
+        ocp.boundary_constraints.append(BoundaryConstraint(cycle, 0.0, 0.0, "gait cycle"))
+    else:
+        ocp.q0, ocp.v0 = z0, np.zeros(cen.NZ)
+        goal = ca.DM((z0 + shift)[:cen.NQ])
+        ocp.terminal_constraints.append(TerminalConstraint(
+            lambda z, zd: z[:cen.NQ] - goal, 0.0, 0.0, "standing at d"))
+        ocp.vT = np.zeros(cen.NZ)
+
+
+@register_problem("quadruped-walk", "traj", params=PARAMS, tags=("locomotion", "contact"))
+def quadruped_walk(d: float = 0.3, T: float = 1.0, N: int = 20, periodic: int = 0,
+                   friction: str = "noslip", mu: float = 0.7, contacts: str = "") -> ProblemDef:
+    """HyQ walks d metres in T seconds, contacts chosen by the solver (complementarity)."""
+    m = cen.model()
+    r = m.robot
+    sched = _schedule(contacts, 2 * N)
+    z0 = cen.standing_state()
+    lo, hi = _bounds(r, d)
+    u_lb = np.concatenate([np.full(cen.NQ, -INF), np.tile([-INF, -INF, 0.0], 4)])
+    u_ub = np.concatenate([np.full(cen.NQ, INF), np.tile([INF, INF, F_MAX], 4)])
+    u_guess = np.concatenate([np.zeros(cen.NQ), static_forces(m, z0[:cen.NQ])])
+    running, touchdown = _cost(m, np.asarray(r.q_ref), T / N)
+    ocp = OCP(nq=cen.NZ, nu=cen.NU, T=T, dynamics=m.dynamics, running_cost=running,
+              point_cost=touchdown, q_lb=lo, q_ub=hi, state_bounds_at="grid", u_lb=u_lb,
+              u_ub=u_ub, q_guess=z0, u_guess=u_guess,
+              q_names=[*(f"q{j}" for j in range(cen.NQ)), "cx", "cy", "cz", "kx", "ky", "kz"],
+              u_names=[*(f"a{j}" for j in range(cen.NQ)),
+                       *(f"f{leg}_{ax}" for leg in LEGS for ax in "xyz")])
+    ocp.path_constraints.append(PathConstraint(lambda z, zd, u, w, t: m.coupling(z, zd), 0.0,
+                                               0.0, "centroidal coupling", where="collocation"))
+    ocp.path_constraints += _foot_rows(m, friction, mu)
+    if sched is None:
+        for i, leg in enumerate(LEGS):
+            ocp.complementarity.append(Complementarity(
+                G=lambda z, zd, u, w, t, i=i: u[cen.NQ + 3 * i + 2],
+                H=lambda z, zd, u, w, t, i=i: m.feet(z[:cen.NQ])[2, i], name=f"contact {leg}"))
+    _ends(ocp, z0, d, periodic)
+    prob = transcribe(ocp, N, "standard", name="quadruped-walk")
+    if sched is not None:
+        _impose_schedule(prob, m, sched, N)
+    return _finish(prob, r, d, T, N, periodic, friction, mu, sched)
+
+
+def _impose_schedule(prob: ProblemDef, m: cen.CentroidalModel, sched: np.ndarray,
+                     N: int) -> None:
+    """Fixed contacts: stance points get h_i = 0 (rows), swing points f_i = 0 (bounds) and
+    h_i >= 0 (rows)."""
+    from robobench.problems.collocation import layout_of
+
+    lay = layout_of(prob)
+    x = prob.x
+    rows, lb, ub = [], [], []
+    for p in range(2 * N):
+        k, tau, half = lay.point_k[p], lay.point_tau[p], lay.point_half[p]
+        a = ca.vertcat(*[x[j] for j in lay.state_idx[k][0]])
+        b = ca.vertcat(*[x[j] for j in lay.state_idx[k][1]])
+        c = ca.vertcat(*[x[j] for j in lay.state_idx[k][2]])
+        dd = ca.vertcat(*[x[j] for j in lay.state_idx[k][3]])
+        z = a + b * tau + c * tau**2 + dd * tau**3
+        heights = m.feet(z[:cen.NQ])[2, :]
+        for i in range(4):
+            fn = lay.u_idx[k][half][cen.NQ + 3 * i + 2]
+            rows.append(heights[i])
+            if sched[i, p]:
+                lb.append(0.0)
+                ub.append(0.0)
+            else:
+                lb.append(0.0)
+                ub.append(INF)
+                prob.lbx[fn] = prob.ubx[fn] = 0.0
+                prob.x0[fn] = 0.0
+    prob.g = ca.vertcat(prob.g, *rows)
+    prob.lbg = np.concatenate([prob.lbg, lb])
+    prob.ubg = np.concatenate([prob.ubg, ub])
+
+
+def _finish(prob: ProblemDef, r: Any, d: float, T: float, N: int, periodic: int,
+            friction: str, mu: float, sched: np.ndarray | None) -> ProblemDef:
+    prob.robot = r.name
+    prob.info.update({"robot": r.name, "feet": list(r.feet), "legs": list(LEGS),
+                      "mass": r.mass, "locomotion": {
+                          "d": d, "T": T, "N": N, "periodic": periodic, "friction": friction,
+                          "mu": mu if friction == "cone" else MU_NOSLIP,
+                          "prescribed": None if sched is None else sched.astype(int).tolist(),
+                          "nq": cen.NQ, "k_clear": K_CLEAR}})
+    fixed = prob.lbx == prob.ubx
+    lo = np.maximum(prob.x0 - START_RADIUS, prob.lbx)
+    hi = np.minimum(prob.x0 + START_RADIUS, prob.ubx)
+    lo[fixed], hi[fixed] = prob.lbx[fixed], prob.ubx[fixed]
+    prob.start_lb, prob.start_ub = lo, hi
+    return prob
+
+
+__all__ = ["K_CLEAR", "LEGS", "quadruped_walk", "static_forces"]

@@ -1,0 +1,63 @@
+"""quadruped-walk: registry, sizes, derivatives, kinematics, a small solve
+(robobench/problems/quadruped_walk.py)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from robobench.errors import BadInput
+from robobench.nlp import finite_difference_check
+from robobench.problems import centroidal, gait
+from robobench.problems.registry import build_problem, problem_definition, problem_tags
+
+
+def test_registry_tags_and_default_size() -> None:
+    assert set(problem_tags("quadruped-walk")) >= {"locomotion", "contact"}
+    d = problem_definition("quadruped-walk")
+    assert d.x.numel() == 3120 and d.comp_G.numel() == 160
+    with pytest.raises(BadInput):
+        problem_definition("quadruped-walk:friction=ice")
+    with pytest.raises(BadInput):
+        problem_definition("quadruped-walk:N=2,contacts=1111.0000")
+
+
+def test_feet_and_com_match_pinocchio() -> None:
+    cm = centroidal.model()
+    model = cm.robot.model
+    data = model.createData()
+    for seed in range(4):
+        q = cm.robot.random_configuration(seed, margin=0.1)
+        pin.framesForwardKinematics(model, data, q)
+        ref = np.array([data.oMf[model.getFrameId(f)].translation for f in cm.robot.feet]).T
+        np.testing.assert_allclose(np.asarray(cm.feet(q)), ref, atol=1e-10)
+        np.testing.assert_allclose(np.asarray(cm.com(q)).ravel(),
+                                   pin.centerOfMass(model, data, q), atol=1e-10)
+
+
+@pytest.mark.parametrize("pid", ["quadruped-walk:N=2",
+                                 "quadruped-walk:N=2,friction=cone,periodic=1"])
+def test_derivatives_match_finite_differences(pid: str) -> None:
+    nlp = build_problem(pid)
+    x = nlp.random_start(3)
+    errs = finite_difference_check(nlp, x)
+    assert max(errs.values()) < 1e-5, errs
+
+
+def test_start_stands_still_and_is_consistent() -> None:
+    """The default start satisfies the dynamics and coupling rows (standing, weight shared)."""
+    d = problem_definition("quadruped-walk:N=4")
+    fa = gait.feet_along(d, d.x0)
+    assert fa["defect"] < 1e-12 and fa["coupling"] < 1e-12
+    np.testing.assert_allclose(fa["height"], 0.0, atol=1e-9)
+    np.testing.assert_allclose(fa["force"][:, :, 2].sum(axis=1), 1.0)
+    assert fa["force"][:, :, 2].min() > 0.15
+
+
+def test_prescribed_schedule_fixes_swing_forces() -> None:
+    sched = ".".join(["1" * 4, "1100", "0011", "1111"])
+    d = problem_definition(f"quadruped-walk:N=2,contacts={sched}")
+    assert d.comp_G is None or d.comp_G.numel() == 0
+    fa = gait.feet_along(d, d.x0)
+    assert fa["force"][2, 1, 2] == 0.0 and fa["force"][0, 1, 2] > 0.15
