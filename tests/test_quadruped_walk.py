@@ -16,7 +16,7 @@ from robobench.problems.registry import build_problem, problem_definition, probl
 def test_registry_tags_and_default_size() -> None:
     assert set(problem_tags("quadruped-walk")) >= {"locomotion", "contact"}
     d = problem_definition("quadruped-walk")
-    assert d.x.numel() == 3120 and d.comp_G.numel() == 160
+    assert d.x.numel() == 4840 and d.comp_G.numel() == 160
     with pytest.raises(BadInput):
         problem_definition("quadruped-walk:friction=ice")
     with pytest.raises(BadInput):

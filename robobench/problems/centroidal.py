@@ -70,11 +70,12 @@ class CentroidalModel:
     def mass(self) -> float:
         return self.robot.mass
 
-    def dynamics(self, z: Any, zd: Any, u: Any) -> Any:
-        """z'' of the augmented state (module docstring), SX in, SX out."""
+    def dynamics(self, z: Any, zd: Any, u: Any, feet: Any = None) -> Any:
+        """z'' of the augmented state (module docstring), SX in, SX out; ``feet`` = the foot
+        positions at z when the caller already has them."""
         q, c = z[:NQ], z[NQ:NQ + 3]
         a, f = u[:NQ], ca.reshape(u[NQ:], 3, 4)
-        r = self.feet(q)
+        r = self.feet(q) if feet is None else feet
         lin = GRAVITY * (ca.sum2(f) - ca.DM([0.0, 0.0, 1.0]))
         ang = ca.SX.zeros(3, 1)
         for k in range(4):

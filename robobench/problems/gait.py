@@ -166,7 +166,7 @@ def feet_along(definition: Any, x: np.ndarray, samples_per_interval: int = 10
     feet = np.array(m.feet.map(P)(pts["q"][:, :cen.NQ].T)).reshape(3, P, 4).transpose(1, 2, 0)
     z, zd, u = (ca.SX.sym(s, n) for s, n in (("z", cen.NZ), ("zd", cen.NZ), ("u", cen.NU)))
     resid = ca.Function("walk_resid", [z, zd, u], [m.dynamics(z, zd, u), m.coupling(z, zd)])
-    dyn, cpl = resid.map(P)(pts["q"].T, pts["qd"].T, pts["u"].T)
+    dyn, cpl = resid.map(P)(pts["q"].T, pts["qd"].T, pts["u"][:, :cen.NU].T)
     tdn = np.linspace(0.0, lay.T, lay.N * samples_per_interval + 1)
     qd_dense, _, _ = lay.state(x, tdn)
     M = tdn.size
@@ -175,7 +175,7 @@ def feet_along(definition: Any, x: np.ndarray, samples_per_interval: int = 10
     q = qd_dense[:, :cen.NQ]
     viol = np.maximum(np.maximum(r.lower[3:] - q[:, 3:], q[:, 3:] - r.upper[3:]), 0.0)
     return {"t": pts["t"], "height": feet[:, :, 2], "xy": feet[:, :, :2],
-            "force": pts["u"][:, cen.NQ:].reshape(P, 4, 3), "feet": feet,
+            "force": pts["u"][:, cen.NQ:cen.NU].reshape(P, 4, 3), "feet": feet,
             "dense": {"t": tdn, "height": fd[:, :, 2], "xy": fd[:, :, :2], "feet": fd, "q": q},
             "defect": float(np.max(np.abs(zdd.T - np.asarray(dyn)))),
             "coupling": float(np.max(np.abs(np.asarray(cpl)))),

@@ -2,10 +2,17 @@
 
 Contact-implicit locomotion: no contact schedule, no foot reference. The floating-base HyQ
 (``hyq-float``) with the centroidal dynamics of :mod:`robobench.problems.centroidal` (state
-z = [q, c, k], control u = [q'', f], forces in body weights m g) in the study's collocation
-scheme (collocation.py), N intervals on [0, T], everything imposed at the 2 N collocation
-points. Per foot i (LF, RF, LH, RH) and collocation point, with h_i = z-coordinate of the
-foot (ground z = 0) and v_i its velocity:
+z = [q, c, k], forces in body weights m g) in the study's collocation scheme (collocation.py),
+N intervals on [0, T], everything imposed at the 2 N collocation points.
+
+Variables per collocation point, besides the state polynomials: the control u = [q'' (18),
+f (12), tau (3)] (piecewise constant, one value per point) and the point variables
+w = [q_p (18), v_p (18), h (4)]. Equality rows tie them to the model: q_p = q, v_p = q' (the
+state lifted to the point, so that the kinematics' second derivatives stay in one point's
+variables: a third of the Hessian), h_i = foot height, the centroidal coupling rows, and
+tau = sum_i (r_i(q_p) - c) x f_i, so that the dynamics are linear: q'' = a,
+c'' = g (sum f - e_z), k'' = g tau. Per foot i (LF, RF, LH, RH) and collocation point, with
+h_i the height of the foot above the ground z = 0 and v_i its velocity:
 
     0 <= f_n,i  ⟂  h_i >= 0                                 (the contact, one pair)
     -K_CLEAR h_i <= v_x,i, v_y,i <= K_CLEAR h_i             (clearance law, 4 rows)
@@ -41,7 +48,8 @@ seeded uniform perturbation of +-START_RADIUS on every free variable (clipped to
 Joint and orientation limits: the model's (URDF joints, HYQ_FLOAT_ANGLES), at the grid points;
 base x within [x_ref - 0.2, x_ref + d + 0.2], y within +-0.2 m.
 
-Size at the defaults (N = 20): n = 3 120 variables (N (4 * 24 + 2 * 30)), 160 pairs.
+Size at the defaults (N = 20): n = 4 840 variables (N (4 * 24 + 2 * (33 + 40))), 160 pairs,
+both sides plain variables (bounds).
 """
 
 from __future__ import annotations
@@ -123,48 +131,101 @@ def static_forces(m: cen.CentroidalModel, q: np.ndarray) -> np.ndarray:
     return np.column_stack([np.zeros(4), np.zeros(4), fz]).reshape(-1)
 
 
-def _foot_rows(m: cen.CentroidalModel, friction: str, mu: float) -> list[PathConstraint]:
+#: layout of the point variables w: the point's configuration q_p (18) and velocity v_p (18),
+#: copies of the state's (linear rows), and the foot heights h (4); of the controls: q'' (18),
+#: forces f_i = u[18+3i:21+3i], the moment tau (3) of the forces about the CoM
+NW = 2 * cen.NQ + 4
+NU = cen.NU + 3
+TAU = cen.NU
+_H = 2 * cen.NQ
+
+
+def _f(u: Any, i: int) -> Any:
+    return u[cen.NQ + 3 * i:cen.NQ + 3 * i + 3]
+
+
+class _Feet:
+    """Feet positions and velocities of a point, from its lifted (q_p, v_p), built once per
+    point: every callable of a point receives the same w object, and each call of a CasADi
+    Function on it would inline a fresh copy of the kinematics."""
+
+    def __init__(self, m: cen.CentroidalModel):
+        self.m = m
+        self._memo: dict[int, tuple[Any, Any, Any]] = {}
+
+    def __call__(self, w: Any) -> tuple[Any, Any]:
+        hit = self._memo.get(id(w))
+        if hit is None or hit[0] is not w:
+            q, v = w[:cen.NQ], w[cen.NQ:2 * cen.NQ]
+            hit = (w, self.m.feet(q), self.m.feet_vel(q, v))
+            self._memo[id(w)] = hit
+        return hit[1], hit[2]
+
+
+def _model_rows(m: cen.CentroidalModel, feet: _Feet) -> list[PathConstraint]:
+    """The rows tying the point variables to the model (equalities, collocation points): the
+    lifted state, the foot heights, the centroidal coupling and the moment of the forces.
+
+    Lifting q and q' to point variables keeps the kinematics' second derivatives within one
+    point's 40 variables: written on the state polynomials, every kinematic row would depend on
+    the interval's 4 x 18 coefficients, and the Lagrangian Hessian would have 16 times the
+    entries (2.2 M instructions at N = 4 instead of a few hundred thousand)."""
+
+    def lift(z: Any, zd: Any, u: Any, w: Any, t: float) -> Any:
+        return ca.vertcat(w[:cen.NQ] - z[:cen.NQ], w[cen.NQ:_H] - zd[:cen.NQ])
+
+    def height(z: Any, zd: Any, u: Any, w: Any, t: float) -> Any:
+        return w[_H:] - feet(w)[0][2, :].T
+
+    def coupling(z: Any, zd: Any, u: Any, w: Any, t: float) -> Any:
+        zz = ca.vertcat(w[:cen.NQ], z[cen.NQ:])
+        zzd = ca.vertcat(w[cen.NQ:_H], zd[cen.NQ:])
+        return m.coupling(zz, zzd)
+
+    def moment(z: Any, zd: Any, u: Any, w: Any, t: float) -> Any:
+        c, r = z[cen.NQ:cen.NQ + 3], feet(w)[0]
+        tau = sum((ca.cross(r[:, i] - c, _f(u, i)) for i in range(4)), ca.SX.zeros(3, 1))
+        return u[TAU:TAU + 3] - tau
+
+    return [PathConstraint(fn, 0.0, 0.0, name, where="collocation") for fn, name in (
+        (lift, "lifted state"), (height, "foot heights"), (coupling, "centroidal coupling"),
+        (moment, "moment of the forces"))]
+
+
+def _foot_rows(feet: _Feet, friction: str, mu: float) -> list[PathConstraint]:
     """Clearance law and friction rows per foot (module docstring), at the collocation points."""
     rows: list[PathConstraint] = []
-
-    def fv(z: Any, zd: Any) -> tuple[Any, Any]:
-        q, qd = z[:cen.NQ], zd[:cen.NQ]
-        return m.feet(q), m.feet_vel(q, qd)
-
+    bound = MU_NOSLIP if friction == "noslip" else mu
     for i, leg in enumerate(LEGS):
         def clear(z: Any, zd: Any, u: Any, w: Any, t: float, i: int = i) -> Any:
-            p, v = fv(z, zd)
-            hk = K_CLEAR * p[2, i]
-            return ca.vertcat(hk - v[0, i], hk + v[0, i], hk - v[1, i], hk + v[1, i])
+            hk, v = K_CLEAR * w[_H + i], feet(w)[1][:, i]
+            return ca.vertcat(hk - v[0], hk + v[0], hk - v[1], hk + v[1])
+
+        def cone(z: Any, zd: Any, u: Any, w: Any, t: float, i: int = i) -> Any:
+            f = _f(u, i)
+            return ca.vertcat(bound * f[2] - f[0], bound * f[2] + f[0], bound * f[2] - f[1],
+                              bound * f[2] + f[1])
 
         rows.append(PathConstraint(clear, 0.0, INF, f"clearance {leg}", where="collocation"))
-        bound = MU_NOSLIP if friction == "noslip" else mu
-
-        def cone(z: Any, zd: Any, u: Any, w: Any, t: float, i: int = i, b: float = bound) -> Any:
-            f = u[cen.NQ + 3 * i:cen.NQ + 3 * i + 3]
-            return ca.vertcat(b * f[2] - f[0], b * f[2] + f[0], b * f[2] - f[1], b * f[2] + f[1])
-
         rows.append(PathConstraint(cone, 0.0, INF, f"friction {leg}", where="collocation"))
         if friction == "noslip":
             def noslip(z: Any, zd: Any, u: Any, w: Any, t: float, i: int = i) -> Any:
-                _, v = fv(z, zd)
-                fn = u[cen.NQ + 3 * i + 2]
-                return ca.vertcat(fn * v[0, i], fn * v[1, i])
+                return _f(u, i)[2] * feet(w)[1][:2, i]
 
             rows.append(PathConstraint(noslip, 0.0, 0.0, f"noslip {leg}", where="collocation"))
     return rows
 
 
-def _cost(m: cen.CentroidalModel, q_ref: np.ndarray, h_grid: float) -> tuple[Any, Any]:
+def _cost(feet: _Feet, q_ref: np.ndarray, h_grid: float) -> tuple[Any, Any]:
     qj_ref = ca.DM(q_ref[6:])
 
     def running(z: Any, zd: Any, u: Any, t: float) -> Any:
-        return (K_F * ca.sumsqr(u[cen.NQ:]) + K_V * ca.sumsqr(zd[6:cen.NQ])
+        return (K_F * ca.sumsqr(u[cen.NQ:cen.NU]) + K_V * ca.sumsqr(zd[6:cen.NQ])
                 + K_A * ca.sumsqr(u[:cen.NQ]) + K_Q * ca.sumsqr(z[6:cen.NQ] - qj_ref))
 
     def touchdown(z: Any, zd: Any, u: Any, w: Any, t: float) -> Any:
-        p, v = m.feet(z[:cen.NQ]), m.feet_vel(z[:cen.NQ], zd[:cen.NQ])
-        return h_grid * K_TD * sum(v[2, i] ** 2 / (1 + p[2, i] / H_TD) for i in range(4))
+        v = feet(w)[1]
+        return h_grid * K_TD * sum(v[2, i] ** 2 / (1 + w[_H + i] / H_TD) for i in range(4))
 
     return running, touchdown
 
@@ -206,62 +267,56 @@ def quadruped_walk(d: float = 0.3, T: float = 1.0, N: int = 20, periodic: int = 
     sched = _schedule(contacts, 2 * N)
     z0 = cen.standing_state()
     lo, hi = _bounds(r, d)
-    u_lb = np.concatenate([np.full(cen.NQ, -INF), np.tile([-INF, -INF, 0.0], 4)])
-    u_ub = np.concatenate([np.full(cen.NQ, INF), np.tile([INF, INF, F_MAX], 4)])
-    u_guess = np.concatenate([np.zeros(cen.NQ), static_forces(m, z0[:cen.NQ])])
-    running, touchdown = _cost(m, np.asarray(r.q_ref), T / N)
-    ocp = OCP(nq=cen.NZ, nu=cen.NU, T=T, dynamics=m.dynamics, running_cost=running,
+    u_lb = np.concatenate([np.full(cen.NQ, -INF), np.tile([-INF, -INF, 0.0], 4),
+                           np.full(3, -INF)])
+    u_ub = np.concatenate([np.full(cen.NQ, INF), np.tile([INF, INF, F_MAX], 4), np.full(3, INF)])
+    u_guess = np.concatenate([np.zeros(cen.NQ), static_forces(m, z0[:cen.NQ]), np.zeros(3)])
+    w_lb = np.concatenate([np.full(_H, -INF), np.zeros(4)])
+    w_guess = np.concatenate([z0[:cen.NQ], np.zeros(cen.NQ + 4)])
+    feet = _Feet(m)
+    running, touchdown = _cost(feet, np.asarray(r.q_ref), T / N)
+
+    def dynamics(z: Any, zd: Any, u: Any) -> Any:  # linear: q'' = a, c'' = g (sum f - e_z),
+        f = ca.reshape(u[cen.NQ:cen.NU], 3, 4)     # k'' = g tau
+        return ca.vertcat(u[:cen.NQ], cen.GRAVITY * (ca.sum2(f) - ca.DM([0.0, 0.0, 1.0])),
+                          cen.GRAVITY * u[TAU:TAU + 3])
+
+    ocp = OCP(nq=cen.NZ, nu=NU, T=T, dynamics=dynamics, running_cost=running,
               point_cost=touchdown, q_lb=lo, q_ub=hi, state_bounds_at="grid", u_lb=u_lb,
-              u_ub=u_ub, q_guess=z0, u_guess=u_guess,
+              u_ub=u_ub, q_guess=z0, u_guess=u_guess, nw=NW, w_lb=w_lb, w_guess=w_guess,
               q_names=[*(f"q{j}" for j in range(cen.NQ)), "cx", "cy", "cz", "kx", "ky", "kz"],
               u_names=[*(f"a{j}" for j in range(cen.NQ)),
-                       *(f"f{leg}_{ax}" for leg in LEGS for ax in "xyz")])
-    ocp.path_constraints.append(PathConstraint(lambda z, zd, u, w, t: m.coupling(z, zd), 0.0,
-                                               0.0, "centroidal coupling", where="collocation"))
-    ocp.path_constraints += _foot_rows(m, friction, mu)
+                       *(f"f{leg}_{ax}" for leg in LEGS for ax in "xyz"), "tau_x", "tau_y",
+                       "tau_z"],
+              w_names=[*(f"qp{j}" for j in range(cen.NQ)), *(f"vp{j}" for j in range(cen.NQ)),
+                       *(f"h{leg}" for leg in LEGS)])
+    ocp.path_constraints += _model_rows(m, feet) + _foot_rows(feet, friction, mu)
     if sched is None:
         for i, leg in enumerate(LEGS):
             ocp.complementarity.append(Complementarity(
-                G=lambda z, zd, u, w, t, i=i: u[cen.NQ + 3 * i + 2],
-                H=lambda z, zd, u, w, t, i=i: m.feet(z[:cen.NQ])[2, i], name=f"contact {leg}"))
+                G=lambda z, zd, u, w, t, i=i: _f(u, i)[2],
+                H=lambda z, zd, u, w, t, i=i: w[_H + i], name=f"contact {leg}"))
     _ends(ocp, z0, d, periodic)
     prob = transcribe(ocp, N, "standard", name="quadruped-walk")
     if sched is not None:
-        _impose_schedule(prob, m, sched, N)
+        _impose_schedule(prob, sched, N)
     return _finish(prob, r, d, T, N, periodic, friction, mu, sched)
 
 
-def _impose_schedule(prob: ProblemDef, m: cen.CentroidalModel, sched: np.ndarray,
-                     N: int) -> None:
-    """Fixed contacts: stance points get h_i = 0 (rows), swing points f_i = 0 (bounds) and
-    h_i >= 0 (rows)."""
+def _impose_schedule(prob: ProblemDef, sched: np.ndarray, N: int) -> None:
+    """Fixed contacts, by bounds: a stance point has h_i = 0, a swing point f_n,i = 0 (and
+    h_i >= 0, the default bound)."""
     from robobench.problems.collocation import layout_of
 
     lay = layout_of(prob)
-    x = prob.x
-    rows, lb, ub = [], [], []
     for p in range(2 * N):
-        k, tau, half = lay.point_k[p], lay.point_tau[p], lay.point_half[p]
-        a = ca.vertcat(*[x[j] for j in lay.state_idx[k][0]])
-        b = ca.vertcat(*[x[j] for j in lay.state_idx[k][1]])
-        c = ca.vertcat(*[x[j] for j in lay.state_idx[k][2]])
-        dd = ca.vertcat(*[x[j] for j in lay.state_idx[k][3]])
-        z = a + b * tau + c * tau**2 + dd * tau**3
-        heights = m.feet(z[:cen.NQ])[2, :]
+        k, half = lay.point_k[p], lay.point_half[p]
         for i in range(4):
-            fn = lay.u_idx[k][half][cen.NQ + 3 * i + 2]
-            rows.append(heights[i])
             if sched[i, p]:
-                lb.append(0.0)
-                ub.append(0.0)
+                j = lay.w_idx[p][_H + i]
             else:
-                lb.append(0.0)
-                ub.append(INF)
-                prob.lbx[fn] = prob.ubx[fn] = 0.0
-                prob.x0[fn] = 0.0
-    prob.g = ca.vertcat(prob.g, *rows)
-    prob.lbg = np.concatenate([prob.lbg, lb])
-    prob.ubg = np.concatenate([prob.ubg, ub])
+                j = lay.u_idx[k][half][cen.NQ + 3 * i + 2]
+            prob.lbx[j] = prob.ubx[j] = prob.x0[j] = 0.0
 
 
 def _finish(prob: ProblemDef, r: Any, d: float, T: float, N: int, periodic: int,
