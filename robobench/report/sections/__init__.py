@@ -10,6 +10,7 @@ from robobench.report.sections import (  # noqa: F401  (imported to register the
     claims,
     environment,
     inner,
+    locomotion,
     mpcc,
     robots,
     scaling,
