@@ -28,7 +28,8 @@ tangential force either (|f_t| <= f_n); mu = 1 under noslip is wide enough never
 Task: the base travels d along x in T seconds.
 - ``periodic=0``: start standing still at the reference posture (q_ref, CoM above the feet),
   end standing still at the same posture shifted by d (every foot must step: HyQ's legs could
-  otherwise reach d = 0.3 m without stepping).
+  otherwise reach d = 0.3 m without stepping); all feet on the ground at the first and last
+  collocation points too (:func:`_stand_at_the_ends`).
 - ``periodic=1``: one gait cycle, z(T) = z(0) + d e_x in q and c, z'(T) = z'(0); the start is
   free but for the gauge base x(0) = x_ref, k(0) = 0.
 
@@ -300,7 +301,27 @@ def quadruped_walk(d: float = 0.3, T: float = 1.0, N: int = 20, periodic: int = 
     prob = transcribe(ocp, N, "standard", name="quadruped-walk")
     if sched is not None:
         _impose_schedule(prob, sched, N)
+    elif not periodic:
+        _stand_at_the_ends(prob, N)
     return _finish(prob, r, d, T, N, periodic, friction, mu, sched)
+
+
+def _stand_at_the_ends(prob: ProblemDef, N: int) -> None:
+    """Feet on the ground (h = 0, bounds) at the first and last collocation points.
+
+    The task starts and ends standing still; without this, the solver lifts two feet between
+    t = 0 and the first point (and lands them after the last), so that the lift-off (touchdown)
+    falls on that point with force and height both nearly zero: a degenerate pair at the
+    boundary where the AL's penalty climbed to 1e8 without converging (N = 6, product-eq). Any
+    foot may still lift at the second point, 0.0106 s -> 0.0394 s at N = 20 (all of them
+    are free in between)."""
+    from robobench.problems.collocation import layout_of
+
+    lay = layout_of(prob)
+    for p in (0, 2 * N - 1):
+        for i in range(4):
+            j = lay.w_idx[p][_H + i]
+            prob.lbx[j] = prob.ubx[j] = prob.x0[j] = 0.0
 
 
 def _impose_schedule(prob: ProblemDef, sched: np.ndarray, N: int) -> None:
