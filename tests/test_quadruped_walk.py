@@ -61,3 +61,31 @@ def test_prescribed_schedule_fixes_swing_forces() -> None:
     assert d.comp_G is None or d.comp_G.numel() == 0
     fa = gait.feet_along(d, d.x0)
     assert fa["force"][2, 1, 2] == 0.0 and fa["force"][0, 1, 2] > 0.15
+
+
+def test_problem_metrics_hook() -> None:
+    import json
+
+    nlp = build_problem("quadruped-walk:N=2")
+    m = json.loads(gait.problem_metrics(nlp, nlp.x0, True))
+    assert m["lift_offs"] == [0, 0, 0, 0] and not m["gait"] and m["gait_class"] == "none"
+    assert gait.problem_metrics(build_problem("block-1d"), np.zeros(60), True) == ""
+
+
+def test_small_instance_solved_by_ipopt() -> None:
+    """Standing in place with the prescribed all-stance schedule (d = 0, N = 2, no pairs):
+    Ipopt converges to a verified point that satisfies the model (dynamics defect, coupling)
+    and keeps every foot on the ground. (With the pairs, product-eq, Ipopt declares even this
+    instance locally infeasible from its feasible start: docs/locomotion.md.)"""
+    from robobench.bench.worker import solved_flag
+    from robobench.kkt import verify
+    from robobench.solvers import get_solver
+
+    nlp = build_problem("quadruped-walk:N=2,d=0.0,contacts=1111.1111.1111.1111")
+    res = get_solver("ipopt")().solve(nlp, nlp.x0, None, None, {"max_time": 120})
+    assert res.status.value in ("converged", "acceptable"), res.message
+    ver = verify(nlp, res.x, res.lam_g, res.lam_x)
+    assert solved_flag(ver), ver.as_row()
+    m = gait.metrics_from_solution(nlp.definition, res.x, True)
+    assert m["defect"] < 1e-6 and m["coupling"] < 1e-6 and m["penetration"] < 1e-6
+    assert m["lift_offs"] == [0, 0, 0, 0] and m["slip"] < 1e-6

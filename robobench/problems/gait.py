@@ -197,5 +197,24 @@ def metrics_from_solution(definition: Any, x: Any, solved: bool = True) -> dict[
     return out
 
 
+def problem_metrics(nlp: Any, x: Any, solved: bool) -> str:
+    """The hook for a per-run store column: JSON of :func:`metrics_from_solution` (the stance
+    matrix and swing intervals left out) for a ``locomotion`` problem, "" otherwise.
+
+    Meant for bench/worker.py's ``verification_fields`` as one line,
+    ``out["problem_metrics"] = problem_metrics(nlp, res.x, out["solved"])``, with a string
+    column of that name in the store's schema; until then the report computes the same
+    metrics from the stored x (report/sections/locomotion.py)."""
+    import json
+
+    d = getattr(nlp, "definition", nlp)
+    if "locomotion" not in getattr(d, "info", {}):
+        return ""
+    m = metrics_from_solution(d, x, solved)
+    return json.dumps({k: v for k, v in m.items() if k not in ("stance", "swings")},
+                      default=float)
+
+
 __all__ = ["GAIT_CLEARANCE", "GAIT_PENETRATION", "GAIT_SLIP", "STANCE_HEIGHT", "classify",
-           "feet_along", "gait_metrics", "is_gait", "metrics_from_solution", "runs"]
+           "feet_along", "gait_metrics", "is_gait", "metrics_from_solution", "problem_metrics",
+           "runs"]
