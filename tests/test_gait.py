@@ -76,3 +76,11 @@ def test_friction_and_complementarity_residuals() -> None:
     m = gait.gait_metrics(T, h, xy, f, mu=0.7)
     assert abs(m["friction_violation"] - 0.15) < 1e-12
     assert abs(m["complementarity"] - 5e-4) < 1e-12
+
+
+def test_millimetre_hops_are_lift_offs_but_no_gait_class() -> None:
+    h, xy, f = _trot()
+    h = np.where(h > 0, 0.003, h)  # every swing only 3 mm high
+    m = gait.gait_metrics(T, h, xy, f, mu=0.7)
+    assert m["lift_offs"] == [1, 1, 1, 1] and m["gait_class"] == "none"
+    assert not m["steps_ok"] and not m["gait_ok"] and m["footfall_order"] == ""

@@ -16,8 +16,10 @@ Vocabulary (per foot; forces in body weights m g, lengths in m):
   pairs are imposed) and on the dense samples (``penetration_dense``, reported, not judged).
 - *complementarity residual*: max over feet and points of min(f_n, h) (force in body weights).
 - *friction-cone violation*: max(|f_x|, |f_y|) - mu f_n, positive part (the pyramid imposed).
-- *footfall order*: the legs ordered by their first lift-off time.
-- *classification*: feet whose swing runs overlap for more than half of the shorter run swing
+- *footfall order*: the legs ordered by their first step (a swing run reaching the 2 cm
+  clearance) time.
+- *classification*, on the steps only (a hop of a few millimetres is a lift-off, not a step):
+  feet whose steps overlap for more than half of the shorter run swing
   *together*. Only diagonal pairs together: ``trot``; only lateral pairs (LF-LH, RF-RH):
   ``pace``; only front and hind pairs (LF-RF, LH-RH): ``bound``; no two feet together and every
   foot lifts: ``walk``; anything else (or no lift-off): ``none``.
@@ -119,14 +121,15 @@ def gait_metrics(t: np.ndarray, height: np.ndarray, xy: np.ndarray, force: np.nd
         swings[leg] = []
         for a, b in sw:
             win = _in_window(td, t[a], t[b])
-            clear = max(clear, float(max(height[a:b + 1, i].max(),
-                                         hd[win, i].max() if win.any() else -np.inf)))
-            swings[leg].append((float(t[a]), float(t[b])))
+            top = float(max(height[a:b + 1, i].max(), hd[win, i].max() if win.any() else -np.inf))
+            clear = max(clear, top)
+            if top >= GAIT_CLEARANCE:  # a step; hops of a few mm do not make a gait class
+                swings[leg].append((float(t[a]), float(t[b])))
         slip.append(s_leg)
         lifts.append(len(sw))
         clearance.append(clear)
         duty.append(float(stance[:, i].mean()))
-        first_lift.append(float(t[sw[0][0]]) if sw else np.inf)
+        first_lift.append(swings[leg][0][0] if swings[leg] else np.inf)
     order = [LEGS[i] for i in np.argsort(first_lift, kind="stable") if np.isfinite(first_lift[i])]
     out.update(slip=float(max(slip)), slip_per_foot=slip, lift_offs=lifts,
                clearance=clearance, duty_factor=duty, footfall_order="-".join(order),

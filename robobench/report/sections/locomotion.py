@@ -3,7 +3,8 @@
 Everything is judged from the stored solutions by :mod:`robobench.problems.gait` (the solver's
 status enters only through ``solved``, the harness's own verdict). Per problem and solver
 config: success and gait rates with Wilson 95 % intervals, median time and iterations, the gait
-classes found; for the best gait of each (lowest objective; else the best solved run): a gait
+classes found; for the best gait of each (lowest objective; else the best solved run, else the
+best unsolved point, labelled as such in the caption): a gait
 diagram (stance per foot against time), base and feet trajectories, normal forces, and a
 side-view stick-figure strip of HyQ at the stance changes.
 """
@@ -78,12 +79,19 @@ def summary(runs: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(out)
 
 
-def _best(g: pd.DataFrame) -> pd.Series | None:
-    for mask in (g["gait"], g["solved"]):
+def _best(g: pd.DataFrame) -> tuple[pd.Series | None, str]:
+    """The run to draw and what it is: the best gait, else the best solved run, else (so that
+    an unsolved study still shows what the solvers reached) the unsolved run with the lowest
+    objective among those whose point has every foot stepping, else any with a point."""
+    has_x = g["x"].map(lambda v: v is not None and len(v) > 0)
+    stepping = g["metrics"].map(lambda m: bool(m.get("steps_ok", False)))
+    for mask, kind in ((g["gait"], "gait"), (g["solved"], "solved run (no gait)"),
+                       (has_x & stepping, "run, NOT solved (feet step)"),
+                       (has_x, "run, NOT solved")):
         sub = g[mask]
         if not sub.empty:
-            return sub.sort_values("f").iloc[0]
-    return None
+            return sub.sort_values("f").iloc[0], kind
+    return None, ""
 
 
 def _gait_diagram(ax: Any, m: dict[str, Any], t: np.ndarray) -> None:
@@ -185,12 +193,11 @@ def section_locomotion(ctx: ReportContext) -> str | None:
                       csv_name="locomotion-summary")
     pairs = 0
     for (prob, cfg), g in runs.groupby(["problem", "config"]):
-        best = _best(g)
-        if best is None or pairs >= MAX_FIGURE_PAIRS:
+        best, kind = _best(g)
+        if best is None or not best["metrics"] or pairs >= MAX_FIGURE_PAIRS:
             continue
         pairs += 1
         fig = run_figure(prob, np.asarray(best["x"], float), best["metrics"])
-        kind = "gait" if best["gait"] else "solved run (no gait)"
         body += ctx.figure(fig, f"locomotion-{prob}-{cfg}",
                            f"{prob}, {cfg}: the best {kind} (f = {best['f']:.4g}, start "
                            f"{best['start']}#{best['seed']}). Top: stance per foot against time "
