@@ -217,6 +217,29 @@ def _foot_rows(feet: _Feet, friction: str, mu: float) -> list[PathConstraint]:
     return rows
 
 
+def _grid_rows(m: cen.CentroidalModel) -> PathConstraint:
+    """Between the collocation points: at every grid point t_k (where q = a_k, q' = b_k are
+    plain variables), every foot above the ground and within the clearance law,
+    h >= 0, K_CLEAR h -+ v_x, v_y >= 0 (5 rows per foot).
+
+    Without them the feet shuffle: measured at N = 20 (al, 8 perturbed starts), every foot
+    hopped 2-3 mm at one collocation point and dipped 1 mm below the ground between points,
+    moving forward between the points where nothing is imposed. With v = 0 at both ends of an
+    interval and |v| <= K_CLEAR h at its collocation points, a foot advances at most about
+    K_CLEAR h_c (T / N)^2 per interval: travelling d needs a real lift."""
+
+    def rows(z: Any, zd: Any, u: Any, w: Any, t: float) -> Any:
+        q, qd = z[:cen.NQ], zd[:cen.NQ]
+        p, v = m.feet(q), m.feet_vel(q, qd)
+        out = []
+        for i in range(4):
+            hk = K_CLEAR * p[2, i]
+            out += [p[2, i], hk - v[0, i], hk + v[0, i], hk - v[1, i], hk + v[1, i]]
+        return ca.vertcat(*out)
+
+    return PathConstraint(rows, 0.0, INF, "feet at the grid points", where="grid")
+
+
 def _cost(feet: _Feet, q_ref: np.ndarray, h_grid: float) -> tuple[Any, Any]:
     qj_ref = ca.DM(q_ref[6:])
 
@@ -292,6 +315,7 @@ def quadruped_walk(d: float = 0.3, T: float = 1.0, N: int = 20, periodic: int = 
               w_names=[*(f"qp{j}" for j in range(cen.NQ)), *(f"vp{j}" for j in range(cen.NQ)),
                        *(f"h{leg}" for leg in LEGS)])
     ocp.path_constraints += _model_rows(m, feet) + _foot_rows(feet, friction, mu)
+    ocp.path_constraints.append(_grid_rows(m))
     if sched is None:
         for i, leg in enumerate(LEGS):
             ocp.complementarity.append(Complementarity(
