@@ -46,7 +46,8 @@ def test_kill_9_then_resume_keeps_every_finished_run_once(tmp_path):
     deadline = time.time() + 60
     runs = out / "runs"
     while time.time() < deadline:
-        if runs.is_dir() and len(list(runs.glob("*.parquet"))) >= 5:
+        # stored runs only: pathlib's "*" also matches a hidden .tmp-* file being written
+        if runs.is_dir() and len(list(runs.glob("[!.]*.parquet"))) >= 5:
             break
         time.sleep(0.05)
     proc.send_signal(signal.SIGKILL)
