@@ -41,7 +41,6 @@ gradients), where Newton's method on the KKT system loses its fast convergence.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -110,6 +109,16 @@ class KKTNewton:
         stat = float(np.abs(model.pg_vector(x, gl)).max(initial=0.0))
         return feas, stat, gl, self._active(c, y)
 
+    def _infeasibility_unscaled(self, x: np.ndarray) -> float:
+        """``max |c - P(c)| / D``: the violation of the NLP's own rows (row scaling undone),
+        measured on c itself. (The AL's ``residual_norm_unscaled`` measures ``c - s`` after
+        the magic step with the outer (lam, mu), which is not the feasibility of a point
+        whose multipliers came from Newton's method.)"""
+        model = self.model
+        c = model.constraint_values(x)
+        v = (c - np.minimum(np.maximum(c, model.lbg), model.ubg)) / model.dg
+        return float(np.abs(v).max(initial=0.0))
+
     def _active(self, c: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Rows held at a bound: equalities, rows outside or on their bounds, and rows with a
         nonzero multiplier."""
@@ -126,19 +135,17 @@ class KKTNewton:
         at_lo = np.where(y > 0, True, np.where(y < 0, False, near_lo))
         return np.where(np.isfinite(lo) & (at_lo | ~np.isfinite(up)), lo, up)
 
-    def attempt(self, x: np.ndarray, y: np.ndarray, omega: float, eta: float,
-                eta_unscaled_ok: Callable[[np.ndarray], bool]) -> Attempt:
+    def attempt(self, x: np.ndarray, y: np.ndarray, omega: float, eta: float) -> Attempt:
         """Newton steps from (x, y) while E contracts; ``omega``/``eta`` are the final
-        tolerances, ``eta_unscaled_ok(x)`` the unscaled feasibility test of the outer loop."""
+        tolerances (feasibility also of the unscaled rows, as the outer loop's test)."""
         model = self.model
         self.attempts += 1
         y = y.copy()
         feas, stat, gl, active = self.residuals(x, y)
         e = max(feas, stat)
-        start = Attempt(x, y, feas, stat, 0, False, "")
+        best = Attempt(x, y, feas, stat, 0, False, f"start residual {e:.1e}")
         if not e <= START_RESIDUAL:
-            return Attempt(x, y, feas, stat, 0, False, f"start residual {e:.1e}")
-        best = start
+            return best
         e_best = e
         trial = 0
         eps_c = min(1.0 / model.mu, EPS_MAX)
@@ -187,7 +194,8 @@ class KKTNewton:
                 trial = 0
                 e_best = e_n
                 best = Attempt(x, y, feas_n, stat_n, k, False, "")
-            if contracted and feas_n <= eta and stat_n <= omega and eta_unscaled_ok(x):
+            if contracted and feas_n <= eta and stat_n <= omega and \
+                    self._infeasibility_unscaled(x) <= eta:
                 if self.last_delta > 0.0 and not self._minimizer_inertia(x, y, active, eps_c):
                     return Attempt(best.x, best.y, best.feas, best.stat, best.steps, False,
                                    "converged with a regularized Hessian: not a minimizer's "
@@ -232,13 +240,12 @@ class KKTNewton:
         model = self.model
         hv, jv, _ = model.kkt_values(x, y)
         delta = 0.0
-        tiny = TINY
         while delta <= DELTA_MAX:
-            K = self._aug.matrix(hv, jv, free, active, 1.0 / eps_c, delta or tiny)
+            K = self._aug.matrix(hv, jv, free, active, 1.0 / eps_c, delta or TINY)
             if self._aug.factorize(K):
                 self.last_delta = delta
                 rhs = np.concatenate([np.where(free, -gl, 0.0), np.where(active, -cres, 0.0)])
-                shift = None if delta else np.concatenate([free * tiny, np.zeros(model.m)])
+                shift = None if delta else np.concatenate([free * TINY, np.zeros(model.m)])
                 z = self._aug.solve(K, rhs, shift)
                 if not np.all(np.isfinite(z)):
                     return None

@@ -344,6 +344,10 @@ class ALModel:
         lam_x = self.pg_vector(x, p.grad) - p.grad
         return lam_g, lam_x
 
+    def first_order_multipliers(self, x: np.ndarray) -> np.ndarray:
+        """``y = lam - mu r(x)`` (AL sign), the first-order multiplier estimate at x."""
+        return self._with_gradient(x).y
+
     def multipliers_from(self, x: np.ndarray, y: np.ndarray, clip: float = 1e20
                          ) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`nlp_multipliers` for a given multiplier estimate ``y`` (AL sign) instead of

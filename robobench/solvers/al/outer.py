@@ -18,7 +18,7 @@ import numpy as np
 
 from robobench.nlp import NLP
 from robobench.solvers.al.inner import make_inner
-from robobench.solvers.al.kkt_newton import KKTNewton
+from robobench.solvers.al.kkt_newton import Attempt, KKTNewton
 from robobench.solvers.al.model import ALModel
 from robobench.solvers.al.penalty import make_rule
 from robobench.solvers.al.warm import initial_multipliers
@@ -84,12 +84,10 @@ def outer_loop(nlp: NLP, model: ALModel, x: np.ndarray, lam_g0: np.ndarray | Non
     #: the AL's KKT residual when the last acceleration attempt failed: the next attempt
     #: waits until the AL has reduced it tenfold
     accel_failed_at = math.inf
-    probed: list = []
+    probed: list[Attempt] = []  # a probe's converged attempt, for the outer loop
     if accel is not None and hasattr(inner, "probe"):
         def probe(xp: np.ndarray) -> bool:
-            att = accel.attempt(xp, model.lam - model.mu * model.residual(xp), omega_star,
-                                eta_star,
-                                lambda xa: model.residual_norm_unscaled(xa) <= eta_star)
+            att = accel.attempt(xp, model.first_order_multipliers(xp), omega_star, eta_star)
             if verbose:
                 print(f"al      probe: {att.steps} step(s), converged {att.converged} "
                       f"({att.why})")
@@ -147,9 +145,7 @@ def outer_loop(nlp: NLP, model: ALModel, x: np.ndarray, lam_g0: np.ndarray | Non
                   f"{omega_star:g}"
             break
         if probed or accel is not None and max(rn, pg) <= 0.1 * accel_failed_at:
-            att = probed[-1] if probed else accel.attempt(
-                x, lam - mu * r, omega_star, eta_star,
-                lambda xa: model.residual_norm_unscaled(xa) <= eta_star)
+            att = probed[-1] if probed else accel.attempt(x, lam_fo, omega_star, eta_star)
             if verbose:
                 print(f"al {k:4d}  kkt-newton: {att.steps} step(s), converged "
                       f"{att.converged} ({att.why})")
