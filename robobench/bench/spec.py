@@ -75,29 +75,23 @@ class RunSpec:
     #: that a worker never recomputes it against another machine's solver versions
     _key: str = field(default="", init=False, repr=False, compare=False)
 
-    def key_fields(self) -> dict[str, Any]:
+    def key_fields(self, digest: str | None = None) -> dict[str, Any]:
         """What identifies a run: the spec (timeout and phase do not count) plus what was
-        solved, the problem's digest and the solver's version (docs/results.md)."""
+        solved, the problem's digest (``digest`` if given) and the solver's version
+        (docs/results.md)."""
         from robobench.problems.registry import problem_digest
         from robobench.solvers import solver_version
 
         d = asdict(self)
         for k in ("timeout", "phase", "_key"):
             d.pop(k)
-        d["problem_digest"] = problem_digest(self.problem)
+        d["problem_digest"] = problem_digest(self.problem) if digest is None else digest
         d["solver_version"] = solver_version(self.solver)
         return d
 
     def mark_undefined(self) -> None:
         """Key this run with :data:`UNDEFINED_DIGEST`: its problem has no definition to hash."""
-        from robobench.solvers import solver_version
-
-        d = asdict(self)
-        for k in ("timeout", "phase", "_key"):
-            d.pop(k)
-        d["problem_digest"] = UNDEFINED_DIGEST
-        d["solver_version"] = solver_version(self.solver)
-        self._key = run_key(d)
+        self._key = run_key(self.key_fields(UNDEFINED_DIGEST))
 
     @property
     def key(self) -> str:
