@@ -32,7 +32,9 @@ from robobench.nlp_elements import Element, make_element
 from robobench.problems.collocation_layout import (
     COLLOCATION_S,
     Allocation,
+    add_point_terms,
     allocate,
+    as_column,
     basis_matrix,
     e_row,
     initial_guess,
@@ -47,11 +49,6 @@ if TYPE_CHECKING:
     from robobench.problems.collocation import OCP
 
 
-def _col(e: Any) -> ca.SX:
-    e = ca.SX(e)
-    return ca.reshape(e, e.numel(), 1)
-
-
 @dataclass
 class _LocalRows:
     """Rows of one element kind, with bounds, filtered as the pointwise construction does
@@ -64,7 +61,7 @@ class _LocalRows:
     H: list[ca.SX] = field(default_factory=list)
 
     def add(self, expr: Any, lb: Any, ub: Any, name: str = "") -> None:
-        e = _col(expr)
+        e = as_column(expr)
         n = e.numel()
         if n == 0:
             return
@@ -77,7 +74,7 @@ class _LocalRows:
                 self.ub.append(float(hi[i]))
 
     def pair(self, G: Any, H: Any, name: str = "") -> None:
-        G, H = _col(G), _col(H)
+        G, H = as_column(G), as_column(H)
         if G.numel() != H.numel():
             raise ValueError(f"complementarity {name!r}: G and H lengths differ")
         self.G += [G[i] for i in range(G.numel())]
@@ -140,7 +137,7 @@ def _interval_kind(c: _Ctx, ks: list[int], last: bool) -> _Kind:
     for s, frac in enumerate(COLLOCATION_S):
         tau = frac * h
         qk, vk, ak = ev(C, tau, 0), ev(C, tau, 1), ev(C, tau, 2)
-        rhs = U[s] if ocp.dynamics is None else _col(ocp.dynamics(qk, vk, U[s]))
+        rhs = U[s] if ocp.dynamics is None else as_column(ocp.dynamics(qk, vk, U[s]))
         rows.add(ak - rhs, 0.0, 0.0, "dynamics")
     if not last:
         rows.add(ev(C, h, 0) - ev(Cn, 0.0, 0), 0.0, 0.0, "continuity q")
@@ -160,15 +157,7 @@ def _interval_kind(c: _Ctx, ks: list[int], last: bool) -> _Kind:
                                       (1, lim["v_lb"], lim["v_ub"], "qd bounds")):
                 _value_or_row(rows, bounds, c.B, C, tau, der, lo, hi, name, nq)
         qp, vp, up, wp, tp = ev(C, tau, 0), ev(C, tau, 1), U[s], W[p_loc], t + tau
-        for pc in ocp.path_constraints:
-            if pc.where == "points" or pc.where == kind:
-                out = _col(pc.fn(qp, vp, up, wp, tp))
-                rows.add(out, as_vector(pc.lb, out.numel(), pc.name),
-                         as_vector(pc.ub, out.numel(), pc.name), pc.name)
-        for cp in ocp.complementarity:
-            rows.pair(cp.G(qp, vp, up, wp, tp), cp.H(qp, vp, up, wp, tp), cp.name)
-        if ocp.point_cost is not None:
-            f = f + ocp.point_cost(qp, vp, up, wp, tp)
+        f = f + add_point_terms(rows, ocp, kind, qp, vp, up, wp, tp)
     for s in range(2):
         for j in range(nu):
             bounds.append((4 * nq + s * nu + j, lim["u_lb"][j], lim["u_ub"][j]))
@@ -348,7 +337,7 @@ def _tail_rows(ocp: OCP, rows: _LocalRows, glob: _Global, al: Allocation, layout
         for k, tau, s in [(k, 0.0, 0) for k in range(N)] + [(N - 1, h, 1)]:
             qg, vg = ev(k, tau, 0), ev(k, tau, 1)
             for pc in grid_pcs:
-                out = _col(pc.fn(qg, vg, U(k, s), ca.SX(0, 1), k * h + tau))
+                out = as_column(pc.fn(qg, vg, U(k, s), ca.SX(0, 1), k * h + tau))
                 rows.add(out, as_vector(pc.lb, out.numel(), pc.name),
                          as_vector(pc.ub, out.numel(), pc.name), pc.name)
     qT_, vT_ = ev(N - 1, h, 0), ev(N - 1, h, 1)
@@ -357,12 +346,12 @@ def _tail_rows(ocp: OCP, rows: _LocalRows, glob: _Global, al: Allocation, layout
     if ocp.vT is not None:
         rows.add(vT_ - ca.DM(as_vector(ocp.vT, nq, "vT")), 0.0, 0.0, "vT")
     for tc in ocp.terminal_constraints:
-        out = _col(tc.fn(qT_, vT_))
+        out = as_column(tc.fn(qT_, vT_))
         rows.add(out, as_vector(tc.lb, out.numel(), tc.name),
                  as_vector(tc.ub, out.numel(), tc.name), tc.name)
     q0_, v0_ = ev(0, 0.0, 0), ev(0, 0.0, 1)
     for bc in ocp.boundary_constraints:
-        out = _col(bc.fn(q0_, v0_, qT_, vT_))
+        out = as_column(bc.fn(q0_, v0_, qT_, vT_))
         rows.add(out, as_vector(bc.lb, out.numel(), bc.name),
                  as_vector(bc.ub, out.numel(), bc.name), bc.name)
     f_rest: Any = ca.SX(0)
@@ -373,7 +362,7 @@ def _tail_rows(ocp: OCP, rows: _LocalRows, glob: _Global, al: Allocation, layout
         p = layout.point_index(evc.t)
         k, tau, _, s = pts[p]
         W = x[al.w_idx[p].tolist()] if nw else ca.SX(0, 1)
-        out = _col(evc.fn(ev(k, tau, 0), ev(k, tau, 1), U(k, s), W))
+        out = as_column(evc.fn(ev(k, tau, 0), ev(k, tau, 1), U(k, s), W))
         rows.add(out, as_vector(evc.lb, out.numel(), evc.name),
                  as_vector(evc.ub, out.numel(), evc.name), evc.name)
     for pb in ocp.w_bounds:

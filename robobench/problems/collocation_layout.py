@@ -12,6 +12,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
+import casadi as ca
 import numpy as np
 
 from robobench.nlp import as_vector
@@ -136,6 +137,28 @@ def basis_matrix(poly: str, h: float) -> np.ndarray:
     tau = np.asarray(NODES[poly]) * h
     V = np.vander(tau, 4, increasing=True)
     return np.linalg.inv(V)
+
+def as_column(e: Any) -> ca.SX:
+    """Any CasADi-convertible value as an SX column."""
+    e = ca.SX(e)
+    return ca.reshape(e, e.numel(), 1)
+
+
+def add_point_terms(rows: Any, ocp: Any, kind: str, qp: ca.SX, vp: ca.SX, up: ca.SX,
+                    wp: ca.SX, tp: Any) -> Any:
+    """The path constraints and complementarity pairs of one collocation point (of ``kind``),
+    added to ``rows`` (``add(expr, lb, ub, name)``, ``pair(G, H, name)``); returns the point
+    cost (0 without one). One implementation for both constructions, which must build the
+    same rows."""
+    for pc in ocp.path_constraints:
+        if pc.where == "points" or pc.where == kind:
+            out = as_column(pc.fn(qp, vp, up, wp, tp))
+            rows.add(out, as_vector(pc.lb, out.numel(), pc.name),
+                     as_vector(pc.ub, out.numel(), pc.name), pc.name)
+    for cp in ocp.complementarity:
+        rows.pair(cp.G(qp, vp, up, wp, tp), cp.H(qp, vp, up, wp, tp), cp.name)
+    return 0.0 if ocp.point_cost is None else ocp.point_cost(qp, vp, up, wp, tp)
+
 
 def e_row(tau: float, der: int) -> np.ndarray:
     """The functional on the standard coefficients (a, b, c, d) giving q^(der)(t_k + tau)."""

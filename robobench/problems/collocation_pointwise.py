@@ -14,16 +14,19 @@ import casadi as ca
 import numpy as np
 
 from robobench.nlp import INF, ProblemDef, as_vector
-from robobench.problems.collocation_layout import COLLOCATION_S, NODES, Layout, basis_matrix
+from robobench.problems.collocation_layout import (
+    COLLOCATION_S,
+    NODES,
+    Layout,
+    add_point_terms,
+    as_column,
+    basis_matrix,
+    e_row,
+)
 from robobench.problems.collocation_stages import stage_spec, w_by_interval
 
 if TYPE_CHECKING:
     from robobench.problems.collocation import OCP
-
-
-def _col(e: Any) -> ca.SX:
-    e = ca.SX(e)
-    return ca.reshape(e, e.numel(), 1)
 
 
 class _Rows:
@@ -37,7 +40,7 @@ class _Rows:
         self.H: list[ca.SX] = []
 
     def add(self, expr: Any, lb: Any, ub: Any, name: str = "") -> None:
-        e = _col(expr)
+        e = as_column(expr)
         n = e.numel()
         if n == 0:
             return
@@ -58,7 +61,7 @@ class _Rows:
         return int(sum(e.numel() for e in self.g))
 
     def pair(self, G: Any, H: Any, name: str = "") -> None:
-        G, H = _col(G), _col(H)
+        G, H = as_column(G), as_column(H)
         if G.numel() != H.numel():
             raise ValueError(f"complementarity {name!r}: G and H lengths differ")
         self.G.append(G)
@@ -71,17 +74,10 @@ def transcribe_pointwise(ocp: OCP, N: int, poly: str = "standard", *, at_grid: b
     """The study's collocation NLP of ``ocp`` on N uniform intervals (see module docstring).
 
     Returns a ProblemDef whose ``info["collocation"]`` is the :class:`Layout` as a dict and
-    whose ``var_blocks`` name the coefficient, control and point-variable blocks.
+    whose ``var_blocks`` name the coefficient, control and point-variable blocks. Its
+    arguments are checked by its one caller, collocation.transcribe.
     """
-    if N < 1:
-        raise ValueError("N must be >= 1")
-    if fix_initial not in ("bounds", "rows"):
-        raise ValueError("fix_initial must be 'bounds' or 'rows'")
-    if ocp.state_bounds_at not in ("grid", "points"):
-        raise ValueError("state_bounds_at must be 'grid' or 'points'")
     nq, nu, nw, T = ocp.nq, ocp.nu, ocp.nw, float(ocp.T)
-    if ocp.dynamics is None and nu != nq:
-        raise ValueError("the kinematic model q̈ = u needs nu == nq")
     h = T / N
     B = basis_matrix(poly, h)
     Bdm = ca.DM(B)
@@ -121,13 +117,6 @@ def transcribe_pointwise(ocp: OCP, N: int, poly: str = "standard", *, at_grid: b
     C = Z if poly == "standard" else [ca.mtimes(Bdm, Zk) for Zk in Z]
     U = [[x[u_idx[k, s].tolist()] for s in range(2)] for k in range(N)]
     W = [x[w.tolist()] if nw else ca.SX(0, 1) for w in w_idx]
-
-    def e_row(tau: float, der: int) -> np.ndarray:
-        if der == 0:
-            return np.array([1.0, tau, tau**2, tau**3])
-        if der == 1:
-            return np.array([0.0, 1.0, 2 * tau, 3 * tau**2])
-        return np.array([0.0, 0.0, 2.0, 6 * tau])
 
     def ev(k: int, tau: float, der: int) -> ca.SX:
         return ca.mtimes(C[k].T, ca.DM(e_row(tau, der)))
@@ -189,7 +178,7 @@ def transcribe_pointwise(ocp: OCP, N: int, poly: str = "standard", *, at_grid: b
         for s, frac in enumerate(COLLOCATION_S):
             tau = frac * h
             qk, vk, ak = ev(k, tau, 0), ev(k, tau, 1), ev(k, tau, 2)
-            rhs = U[k][s] if ocp.dynamics is None else _col(ocp.dynamics(qk, vk, U[k][s]))
+            rhs = U[k][s] if ocp.dynamics is None else as_column(ocp.dynamics(qk, vk, U[k][s]))
             rows.add(ak - rhs, 0.0, 0.0, "dynamics")
         # continuity of position and velocity into the next interval
         if k + 1 < N:
@@ -216,15 +205,7 @@ def transcribe_pointwise(ocp: OCP, N: int, poly: str = "standard", *, at_grid: b
                 value_or_row(rows, k, tau, 0, q_lb, q_ub, True, "q bounds")
                 value_or_row(rows, k, tau, 1, v_lb, v_ub, True, "qd bounds")
             qp, vp, up, wp, tp = ev(k, tau, 0), ev(k, tau, 1), U[k][s], W[p], point_t[p]
-            for pc in ocp.path_constraints:
-                if pc.where == "points" or pc.where == kind:
-                    out = _col(pc.fn(qp, vp, up, wp, tp))
-                    rows.add(out, as_vector(pc.lb, out.numel(), pc.name),
-                             as_vector(pc.ub, out.numel(), pc.name), pc.name)
-            for cp in ocp.complementarity:
-                rows.pair(cp.G(qp, vp, up, wp, tp), cp.H(qp, vp, up, wp, tp), cp.name)
-            if ocp.point_cost is not None:
-                f = f + ocp.point_cost(qp, vp, up, wp, tp)
+            f = f + add_point_terms(rows, ocp, kind, qp, vp, up, wp, tp)
 
     # state bounds at the grid points when no point sits there
     if not at_grid and ocp.state_bounds_at == "grid":
@@ -239,7 +220,7 @@ def transcribe_pointwise(ocp: OCP, N: int, poly: str = "standard", *, at_grid: b
         for k, tau, s in [(k, 0.0, 0) for k in range(N)] + [(N - 1, h, 1)]:
             qg, vg = ev(k, tau, 0), ev(k, tau, 1)
             for pc in grid_pcs:
-                out = _col(pc.fn(qg, vg, U[k][s], ca.SX(0, 1), k * h + tau))
+                out = as_column(pc.fn(qg, vg, U[k][s], ca.SX(0, 1), k * h + tau))
                 rows.add(out, as_vector(pc.lb, out.numel(), pc.name),
                          as_vector(pc.ub, out.numel(), pc.name), pc.name)
 
@@ -252,13 +233,13 @@ def transcribe_pointwise(ocp: OCP, N: int, poly: str = "standard", *, at_grid: b
         vT = as_vector(ocp.vT, nq, "vT")
         rows.add(vT_ - ca.DM(vT), 0.0, 0.0, "vT")
     for tc in ocp.terminal_constraints:
-        out = _col(tc.fn(qT_, vT_))
+        out = as_column(tc.fn(qT_, vT_))
         n_out = out.numel()
         rows.add(out, as_vector(tc.lb, n_out, tc.name), as_vector(tc.ub, n_out, tc.name),
                  tc.name)
     q0_, v0_ = ev(0, 0.0, 0), ev(0, 0.0, 1)
     for bc in ocp.boundary_constraints:
-        out = _col(bc.fn(q0_, v0_, qT_, vT_))
+        out = as_column(bc.fn(q0_, v0_, qT_, vT_))
         n_out = out.numel()
         rows.add(out, as_vector(bc.lb, n_out, bc.name), as_vector(bc.ub, n_out, bc.name),
                  bc.name)
@@ -269,7 +250,7 @@ def transcribe_pointwise(ocp: OCP, N: int, poly: str = "standard", *, at_grid: b
     for evc in ocp.events:
         p = layout.point_index(evc.t)
         k, tau, _, s = pts[p]
-        out = _col(evc.fn(ev(k, tau, 0), ev(k, tau, 1), U[k][s], W[p]))
+        out = as_column(evc.fn(ev(k, tau, 0), ev(k, tau, 1), U[k][s], W[p]))
         n_out = out.numel()
         rows.add(out, as_vector(evc.lb, n_out, evc.name), as_vector(evc.ub, n_out, evc.name),
                  evc.name)
