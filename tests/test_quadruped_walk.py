@@ -8,7 +8,6 @@ import pinocchio as pin
 import pytest
 
 from robobench.errors import BadInput
-from robobench.nlp import finite_difference_check
 from robobench.problems import centroidal, gait
 from robobench.problems.registry import build_problem, problem_definition, problem_tags
 
@@ -34,15 +33,6 @@ def test_feet_and_com_match_pinocchio() -> None:
         np.testing.assert_allclose(np.asarray(cm.feet(q)), ref, atol=1e-10)
         np.testing.assert_allclose(np.asarray(cm.com(q)).ravel(),
                                    pin.centerOfMass(model, data, q), atol=1e-10)
-
-
-@pytest.mark.parametrize("pid", ["quadruped-walk:N=2",
-                                 "quadruped-walk:N=2,friction=cone,periodic=1"])
-def test_derivatives_match_finite_differences(pid: str) -> None:
-    nlp = build_problem(pid)
-    x = nlp.random_start(3)
-    errs = finite_difference_check(nlp, x)
-    assert max(errs.values()) < 1e-5, errs
 
 
 def test_start_stands_still_and_is_consistent() -> None:

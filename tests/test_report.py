@@ -300,14 +300,6 @@ def test_rebuild_removes_only_its_own_stale_files(tmp_path: Path):
     assert (out / "notes.txt").read_text() == "mine"
 
 
-@pytest.fixture
-def sections_snapshot():
-    saved = dict(R._SECTIONS)
-    yield
-    R._SECTIONS.clear()
-    R._SECTIONS.update(saved)
-
-
 def test_registered_sections_and_failures(tmp_path: Path, sections_snapshot):
     st = Store(tmp_path / "res")
     st.write_run(row())

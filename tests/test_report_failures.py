@@ -6,7 +6,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import pytest
 from click.testing import CliRunner
 from test_report import row, trace
 
@@ -14,7 +13,6 @@ from robobench.bench.store import Store
 from robobench.cli import main
 from robobench.report import build_report, register_section
 from robobench.report import figures as F
-from robobench.report import registry as R
 from robobench.report.build import write_report
 
 
@@ -57,14 +55,6 @@ def test_all_timed_out_group_is_drawn(tmp_path: Path):
     assert ">Study: slow</h2>" in text and ">Study: good</h2>" in text
     assert (tmp_path / "out" / "figures" / "study-slow-convergence.png").is_file()
     assert "0/3" in text
-
-
-@pytest.fixture
-def sections_snapshot():
-    saved = dict(R._SECTIONS)
-    yield
-    R._SECTIONS.clear()
-    R._SECTIONS.update(saved)
 
 
 def test_failing_section_and_truncated_fragment_exit_1(tmp_path: Path, sections_snapshot):
