@@ -2,20 +2,17 @@
 
 from __future__ import annotations
 
-import math
-
 import pandas as pd
 
 from robobench.report.sections import locomotion as L
 
 
-def test_wilson_interval_hand_computed() -> None:
-    # Wilson 95 %: (p + z^2/2n -+ z sqrt(p(1-p)/n + z^2/4n^2)) / (1 + z^2/n), z = 1.95996
-    lo, hi = L.wilson(5, 10)
-    assert abs(lo - 0.2366) < 1e-4 and abs(hi - 0.7634) < 1e-4
-    lo, hi = L.wilson(0, 10)
-    assert lo == 0.0 and abs(hi - 0.2775) < 1e-4
-    assert all(math.isnan(v) for v in L.wilson(0, 0))
+def test_rate_text_carries_the_wilson_interval() -> None:
+    # Wilson 95 % of 5/10: (0.2366, 0.7634), of 0/10: (0, 0.2775), computed by hand
+    # (claims.wilson, the one implementation, is tested in test_claims.py)
+    assert L.rate_text(5, 10) == "5/10 [24%, 76%]"
+    assert L.rate_text(0, 10) == "0/10 [0%, 28%]"
+    assert L.rate_text(0, 0) == "-"
 
 
 def test_summary_counts_gaits_and_classes() -> None:

@@ -17,22 +17,13 @@ import numpy as np
 import pandas as pd
 
 from robobench.report import tables as T
+from robobench.report.claims import wilson
 from robobench.report.context import ReportContext
 from robobench.report.registry import register_section
 
 #: at most this many (problem, config) pairs get figures
 MAX_FIGURE_PAIRS = 6
 LEG_COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red")
-
-
-def wilson(k: int, n: int) -> tuple[float, float]:
-    """Wilson score 95 % interval of k successes in n trials ((nan, nan) for n = 0)."""
-    if n == 0:
-        return (float("nan"), float("nan"))
-    from scipy.stats import binomtest
-
-    ci = binomtest(int(k), int(n)).proportion_ci(0.95, method="wilson")
-    return (float(ci.low), float(ci.high))
 
 
 def rate_text(k: int, n: int) -> str:
