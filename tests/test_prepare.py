@@ -38,3 +38,26 @@ def test_prepare_for_a_spec_and_the_default_hook() -> None:
     assert prepare_for(RunSpec("t", "arm-reach:N=4", "casadi-ipopt",
                                options={"no_such_option": 1})) >= 0
     assert len(cs._CACHE) == 1
+
+
+def test_al_prepare_shares_the_pattern_setup() -> None:
+    """al's prepare builds the pattern-only structure (index maps, the augmented systems'
+    symbolic LDL') once; solves on the NLP or a copy of it use that very object, and give the
+    same result as a solve that builds its own (no state of one solve reaches the next)."""
+    from robobench.solvers.al import structure
+    from robobench.solvers.al.model import ALModel
+
+    nlp = build_problem("cartpole-swingup")  # 250 variables: the sparse path
+    alone = get_solver("al")().solve(nlp.copy(), nlp.x0)
+    structure._CACHE.clear()
+    get_solver("al")().prepare(nlp, {})
+    built = structure.cached(nlp, dense=False)
+    assert built is not None and set(built._systems) == {"inner", "kkt"}
+    assert ALModel(nlp.copy()).structure is built
+    runs = [get_solver("al")().solve(nlp.copy(), nlp.x0) for _ in range(2)]
+    for res in runs:
+        assert res.status.value == "converged"
+        assert res.counters["n_grad"] == alone.counters["n_grad"]
+        assert abs(res.f - alone.f) <= 1e-12 * max(1.0, abs(alone.f))
+    other = build_problem("cartpole-swingup:N=30")
+    assert structure.cached(other, dense=False) is None

@@ -72,6 +72,11 @@ class AugmentedSystem:
         self._diag_pos = np.concatenate([self._xdiag_pos, inv[nh + nj + self._xdiag_new.size
                                                               + np.arange(m)]])
         self._size = size
+        #: the column of every stored entry (the CSC data's own rows are ``_indices``)
+        self._cols = np.repeat(np.arange(size, dtype=np.int32), np.diff(self._indptr))
+        #: one matrix object whose values each ``matrix`` call overwrites: building a
+        #: scipy.sparse matrix (format checks, index dtypes) costs more than its numbers
+        self._K: sp.csc_matrix | None = None
         self._solver: qdldl.Solver | None = None
         #: numeric factorizations done (inertia corrections included)
         self.factorizations = 0
@@ -94,8 +99,22 @@ class AugmentedSystem:
         data[self._xdiag_pos] += shift
         if not all_free:  # a fixed variable's row and column: zeros and a unit diagonal
             data[self._xdiag_pos[~free]] = 1.0
-        return sp.csc_matrix((data, self._indices, self._indptr),
-                             shape=(self._size, self._size))
+        if self._K is None:
+            self._K = sp.csc_matrix((data, self._indices, self._indptr),
+                                    shape=(self._size, self._size))
+        else:
+            self._K.data[:] = data
+        return self._K
+
+    def analyse(self) -> None:
+        """The symbolic factorization (AMD ordering, elimination tree) now, on the pattern
+        with a unit diagonal in the x block and -1 in the constraint block (quasi-definite, so
+        the LDL' exists): later factorizations of any values are numeric only."""
+        n, m = self.n, self.m
+        K = self.matrix(np.zeros(self._hr.size), np.zeros(self._jr.size), np.ones(n, bool),
+                        np.ones(m, bool), 1.0, 1.0)
+        self.factorize(K)
+        self.factorizations = 0
 
     def factorize(self, K: sp.csc_matrix) -> bool:
         """LDL' of K; True iff it exists with the inertia (n, m, 0) of a quasi-definite
@@ -127,7 +146,7 @@ class AugmentedSystem:
         diag = K.data[self._diag_pos]
         scale = float(np.abs(rhs).max(initial=0.0))
         for _ in range(refine):
-            res = rhs - _sym_matvec(K, diag, z)
+            res = rhs - self._sym_matvec(K.data, diag, z)
             if shift is not None:
                 res += shift * z
             if not float(np.abs(res).max(initial=0.0)) > REFINE_TOL * scale:
@@ -135,10 +154,9 @@ class AugmentedSystem:
             z = z + self._solver.solve(res)
         return z
 
-
-def _sym_matvec(K_upper: sp.csc_matrix, diag: np.ndarray, z: np.ndarray) -> np.ndarray:
-    """K z for the symmetric K stored as its upper triangle with diagonal ``diag`` (K' z
-    through the CSR view of the same arrays, without a transpose copy)."""
-    n = K_upper.shape[0]
-    upper_t = sp.csr_matrix((K_upper.data, K_upper.indices, K_upper.indptr), shape=(n, n))
-    return K_upper @ z + upper_t @ z - diag * z
+    def _sym_matvec(self, data: np.ndarray, diag: np.ndarray, z: np.ndarray) -> np.ndarray:
+        """K z for the symmetric K stored as its upper triangle (values ``data``) with
+        diagonal ``diag``: both triangles summed over the stored entries."""
+        rows, cols, size = self._indices, self._cols, self._size
+        return (np.bincount(rows, weights=data * z[cols], minlength=size)
+                + np.bincount(cols, weights=data * z[rows], minlength=size) - diag * z)

@@ -35,6 +35,7 @@ from scipy.linalg.lapack import dpotrf, dpotrs
 
 from robobench.solvers.al.augmented import AugmentedSystem
 from robobench.solvers.al.inner import InnerSolver, InnerStats, IterCallback
+from robobench.solvers.al.kkt_newton import START_RESIDUAL
 from robobench.solvers.al.model import ALModel
 
 
@@ -62,6 +63,11 @@ class NewtonInner(InnerSolver):
     #: gradient fell by less than PROBE_RATE over the last PROBE_WINDOW iterations; probes
     #: at least PROBE_GAP iterations apart
     PROBE_RATE, PROBE_WINDOW, PROBE_GAP = 0.25, 3, 8
+    #: ... and once when the projected gradient first falls below the residual from which
+    #: an attempt starts at all (cart-pole N = 10/25/50/100: 32/25/28/32 -> 29/23/27/26
+    #: gradients; the slow-convergence test alone waits out PROBE_GAP iterations of
+    #: pg halving per step)
+    PROBE_BELOW = START_RESIDUAL
 
     def __init__(self, model: ALModel, hessian: str = "pd"):
         super().__init__(model)
@@ -82,9 +88,7 @@ class NewtonInner(InnerSolver):
         #: converges slowly; a True return ends the solve with status "accelerated"
         self.probe: Callable[[np.ndarray], bool] | None = None
         if not model.dense and model.m:
-            nlp = model.nlp
-            self._aug = AugmentedSystem(model.n, model.m, nlp.hess_rows, nlp.hess_cols,
-                                        nlp.jac_rows, nlp.jac_cols)
+            self._aug = model.structure.augmented("inner")
 
     # ---------------------------------------------------------------- Newton step
     def _deltas(self) -> Iterator[float]:
@@ -127,10 +131,19 @@ class NewtonInner(InnerSolver):
         if idx.size == 0:
             return np.zeros(model.n)
         B = model.hess(x, y)
-        Bf = B[np.ix_(idx, idx)] if isinstance(B, np.ndarray) else B[idx][:, idx].toarray()
+        if idx.size == model.n:
+            Bf = B if isinstance(B, np.ndarray) else B.toarray()
+        else:
+            Bf = B[np.ix_(idx, idx)] if isinstance(B, np.ndarray) else B[idx][:, idx].toarray()
+        diag = np.diag(Bf).copy()
         for delta in self._deltas():
             self.factorizations += 1
-            L, info = dpotrf(Bf + delta * np.eye(idx.size), lower=1, clean=0)
+            # dpotrf copies its input (overwrite_a=0): the shift goes on the diagonal of a
+            # copy, and B (cached by the model) is left as it was
+            Bd = Bf.copy() if delta else Bf
+            if delta:
+                np.fill_diagonal(Bd, diag + delta)
+            L, info = dpotrf(Bd, lower=1, clean=0)
             if info == 0:
                 self._solve = partial(self._dense_solve, L, idx, x)
                 d = self._solve(-g, np.zeros(model.m))
@@ -269,9 +282,10 @@ class NewtonInner(InnerSolver):
             noise = noise + 1 if roundoff and pgn > 0.9 * pg_old else 0
             on_iter(x, pgn)
             history.append(pgn)
-            if self.probe is not None and pgn > omega and it - last_probe >= self.PROBE_GAP \
-                    and len(history) > self.PROBE_WINDOW \
-                    and pgn > self.PROBE_RATE * history[-1 - self.PROBE_WINDOW]:
+            slow = it - last_probe >= self.PROBE_GAP and len(history) > self.PROBE_WINDOW \
+                and pgn > self.PROBE_RATE * history[-1 - self.PROBE_WINDOW]
+            entered = pgn <= self.PROBE_BELOW < history[-2]
+            if self.probe is not None and pgn > omega and (slow or entered):
                 last_probe = it
                 if self.probe(x):
                     status = "accelerated"

@@ -45,7 +45,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from robobench.solvers.al.augmented import AugmentedSystem
 from robobench.solvers.al.model import ALModel
 
 #: E must fall at least by this factor per accepted step
@@ -88,9 +87,7 @@ class KKTNewton:
 
     def __init__(self, model: ALModel):
         self.model = model
-        nlp = model.nlp
-        self._aug = AugmentedSystem(model.n, model.m, nlp.hess_rows, nlp.hess_cols,
-                                    nlp.jac_rows, nlp.jac_cols)
+        self._aug = model.structure.augmented("kkt")
         self.attempts = 0
         self.steps = 0
         #: the regularization of the last step's factorization
@@ -102,10 +99,10 @@ class KKTNewton:
         scaled) space: feasibility ``max |c - P(c)|`` over all rows, stationarity the
         projected gradient of ``f - y'c`` on the box. Costs one gradient and Jacobian."""
         model = self.model
-        gf, J, c = model.derivatives(x)
+        c = model.constraint_values(x)
         proj = np.minimum(np.maximum(c, model.lbg), model.ubg)
         feas = float(np.abs(c - proj).max(initial=0.0))
-        gl = gf - J.T @ y
+        gl = model.lagrangian_gradient(x, y)
         stat = float(np.abs(model.pg_vector(x, gl)).max(initial=0.0))
         return feas, stat, gl, self._active(c, y)
 

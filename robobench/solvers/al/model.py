@@ -41,10 +41,9 @@ import numpy as np
 import scipy.sparse as sp
 
 from robobench.nlp import NLP
+from robobench.solvers.al.structure import DENSE_MAX_N, ALStructure, cached
 
-#: problems up to this many variables use dense numpy Jacobians and Hessians: for the small
-#: inverse-geometry problems a 15x15 matvec costs a microsecond, a scipy.sparse one ten.
-DENSE_MAX_N = 150
+__all__ = ["ALModel", "DENSE_MAX_N"]
 
 
 class _Point:
@@ -62,22 +61,6 @@ class _Point:
         self.phi = 0.0
 
 
-class _Pattern:
-    """Precomputed CSR structure of a fixed triplet pattern: values -> csr in one permutation,
-    instead of a COO->CSR conversion (sort) at every point."""
-
-    def __init__(self, rows: np.ndarray, cols: np.ndarray, shape: tuple[int, int]):
-        order = np.lexsort((cols, rows))
-        self.perm = order
-        self.indices = cols[order].astype(np.int32)
-        counts = np.bincount(rows, minlength=shape[0])
-        self.indptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int32)
-        self.shape = shape
-
-    def csr(self, values: np.ndarray) -> sp.csr_matrix:
-        return sp.csr_matrix((values[self.perm], self.indices, self.indptr), shape=self.shape)
-
-
 class ALModel:
     """``phi(x) = L_A(x, s*(x); lam, mu)`` over the box ``lbx <= x <= ubx`` (module docstring).
 
@@ -85,7 +68,8 @@ class ALModel:
     multipliers are ``lam_g = -(lam - mu r)``, see :meth:`nlp_multipliers`.
     """
 
-    def __init__(self, nlp: NLP, dense: bool | None = None):
+    def __init__(self, nlp: NLP, dense: bool | None = None,
+                 structure: ALStructure | None = None):
         self.nlp = nlp
         self.n, self.m = nlp.n, nlp.m
         self.lbx, self.ubx = nlp.lbx.copy(), nlp.ubx.copy()
@@ -103,19 +87,16 @@ class ALModel:
         self._trial: _Point | None = None
         self._jr, self._jc = nlp.jac_rows, nlp.jac_cols
         self._hr, self._hc = nlp.hess_rows, nlp.hess_cols
-        off = self._hr != self._hc
+        if structure is None or not structure.matches(nlp, self.dense):
+            structure = cached(nlp, self.dense) or ALStructure(nlp, self.dense)
+        #: the pattern-only set-up (index maps, symbolic factorizations), shared by every
+        #: solve on this NLP when the solver's ``prepare`` built it
+        self.structure = structure
+        self._hoff = structure.hoff
         if self.dense:
-            # flat positions: one 1-D scatter per evaluation instead of 2-D fancy indexing
-            self._jflat = self._jr * self.n + self._jc
-            self._hflat = np.concatenate([self._hr * self.n + self._hc,
-                                          (self._hc * self.n + self._hr)[off]])
-            self._hoff = np.flatnonzero(off)
+            self._jflat, self._hflat, self._gn = structure.jflat, structure.hflat, structure.gn
         else:
-            self._jpat = _Pattern(self._jr, self._jc, (self.m, self.n))
-            # full symmetric Hessian from the lower triangle: values v -> concat(v, v[off])
-            self._hoff = np.flatnonzero(off)
-            self._hpat = _Pattern(np.concatenate([self._hr, self._hc[off]]),
-                                  np.concatenate([self._hc, self._hr[off]]), (self.n, self.n))
+            self._jpat, self._hpat = structure.jpat, structure.hpat
 
     # ------------------------------------------------------------------ parameters
     def set_multipliers(self, lam: np.ndarray, mu: float) -> None:
@@ -166,10 +147,9 @@ class ALModel:
                 if self.dense:
                     J = np.zeros(self.m * self.n)
                     J[self._jflat] = jv
-                    J = J.reshape(self.m, self.n)
-                else:
-                    J = self._jpat.csr(jv)
-                p.J = J
+                    p.J = J.reshape(self.m, self.n)
+                # sparse models build their CSR Jacobian only when asked (``_jac``): the hot
+                # products J'y and J d go through the triplets (``_jt_times``, ``_j_times``)
             if p is self._trial:
                 self._trial = None
             self._anchor = p
@@ -177,7 +157,7 @@ class ALModel:
         if p.gver != self._ver:
             if self.m:
                 p.y = self.lam - self.mu * p.r
-                p.grad = p.gf - p.J.T @ p.y
+                p.grad = p.gf - self._jt_times(p, p.y)
             else:
                 p.y = np.zeros(0)
                 p.grad = p.gf
@@ -188,8 +168,33 @@ class ALModel:
                                                   np.ndarray]:
         """(grad f, J, c) at x from the cache (counted once)."""
         p = self._with_gradient(x)
-        J = p.J if self.m else np.zeros((0, self.n))
+        J = self._jac(p) if self.m else np.zeros((0, self.n))
         return p.gf, J, p.c
+
+    def _jac(self, p: _Point) -> np.ndarray | sp.csr_matrix:
+        """The Jacobian of a gradient point as a matrix (sparse models: CSR, built once)."""
+        if p.J is None:
+            p.J = self._jpat.csr(p.jv)
+        return p.J
+
+    def _jt_times(self, p: _Point, y: np.ndarray) -> np.ndarray:
+        """J' y at a gradient point. Sparse models sum over the Jacobian's triplets: a
+        scipy.sparse product first builds a matrix object (format checks, index dtypes), which
+        at a few thousand nonzeros costs more than the product itself."""
+        if self.dense:
+            return p.J.T @ y
+        return np.bincount(self._jc, weights=p.jv * y[self._jr], minlength=self.n)
+
+    def _j_times(self, p: _Point, d: np.ndarray) -> np.ndarray:
+        """J d at a gradient point (as ``_jt_times``)."""
+        if self.dense:
+            return p.J @ d
+        return np.bincount(self._jr, weights=p.jv * d[self._jc], minlength=self.m)
+
+    def lagrangian_gradient(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """``grad f - J'y`` at x (AL sign, scaled rows), from the cached derivatives."""
+        p = self._with_gradient(x)
+        return p.gf - self._jt_times(p, y) if self.m else p.gf.copy()
 
     def obj(self, x: np.ndarray) -> float:
         """phi(x): costs one nlp.f and one nlp.g unless x is cached."""
@@ -231,17 +236,18 @@ class ALModel:
             H = H.reshape(self.n, self.n)
             if self.m:
                 act = self.active_rows(p)
-                J = p.J
-                if act.all():
-                    H += self.mu * (J.T @ J)
+                if self._gn is not None and self._gn.cheaper_than_dense(self.m):
+                    self._gn.add_to(H, p.jv, act, self.mu)
+                elif act.all():
+                    H += self.mu * (p.J.T @ p.J)
                 elif act.any():
-                    JA = J[act]
+                    JA = p.J[act]
                     H += self.mu * (JA.T @ JA)
         else:
             H = self._hpat.csr(np.concatenate([hv, hv[self._hoff]]))
             if self.m:
                 act = self.active_rows(p).astype(float)
-                JA = sp.diags(act) @ p.J
+                JA = sp.diags(act) @ self._jac(p)
                 H = (H + self.mu * (JA.T @ JA)).tocsr()
         p.H, p.hver, p.hy = H, self._ver, ykey
         return H
@@ -260,7 +266,7 @@ class ALModel:
 
     def jac_times(self, x: np.ndarray, d: np.ndarray) -> np.ndarray:
         """J(x) d for the (scaled) rows, from the cached Jacobian."""
-        return self._with_gradient(x).J @ d
+        return self._j_times(self._with_gradient(x), d)
 
     def reduction(self, x: np.ndarray, xt: np.ndarray) -> float:
         """``phi(x) - phi(xt)``, summed term by term (``f - f_t - lam'(r - r_t) + mu/2
@@ -285,7 +291,7 @@ class ALModel:
         p = self._with_gradient(x)
         if not self.m:
             return np.zeros(0)
-        cl = p.c + p.J @ d
+        cl = p.c + self._j_times(p, d)
         sl = np.minimum(np.maximum(cl - self.lam / self.mu, self.lbg), self.ubg)
         return self.lam - self.mu * (cl - sl)
 
@@ -353,8 +359,7 @@ class ALModel:
         """:meth:`nlp_multipliers` for a given multiplier estimate ``y`` (AL sign) instead of
         ``lam - mu r``: ``lam_g = -D y`` and ``lam_x`` the part of ``grad f - J'y`` that the
         box absorbs (the KKT Newton acceleration's iterate, kkt_newton.py)."""
-        gf, J, _ = self.derivatives(x)
-        gl = gf - J.T @ y
+        gl = self.lagrangian_gradient(x, y)
         return np.clip(-y * self.dg, -clip, clip), self.pg_vector(x, gl) - gl
 
     def model_multipliers(self, lam_g: np.ndarray) -> np.ndarray:
@@ -375,7 +380,8 @@ class ALModel:
         if self.dense:
             rmax = np.abs(p.J).max(axis=1)
         else:
-            rmax = np.asarray(abs(p.J).max(axis=1).todense()).ravel()
+            rmax = np.zeros(self.m)
+            np.maximum.at(rmax, self._jr, np.abs(p.jv))
         d = 1.0 / np.maximum(1.0, rmax)
         if np.all(d == 1.0):
             return
@@ -386,9 +392,7 @@ class ALModel:
         if self.dense:
             p.J = p.J * d[:, None]
         else:
-            J = p.J.copy()
-            J.data = J.data * np.repeat(d, np.diff(J.indptr))
-            p.J = J
+            p.J = None  # rebuilt from the scaled values when asked
         p.ver = p.gver = p.hver = -1
         self._trial = None
         self._ver += 1

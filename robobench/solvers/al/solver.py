@@ -29,6 +29,7 @@ from __future__ import annotations
 import functools
 import hashlib
 import time
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -38,6 +39,7 @@ import scipy
 import robobench
 from robobench.nlp import NLP
 from robobench.solvers.al import complementarity as comp
+from robobench.solvers.al import structure
 from robobench.solvers.al.inner import INNER_SOLVERS, preload
 from robobench.solvers.al.model import ALModel
 from robobench.solvers.al.outer import outer_loop
@@ -120,6 +122,12 @@ class ALSolver(Solver):
         include the solver version and an edited algorithm must never reuse stored runs."""
         return (f"robobench-al {robobench.__version__}+{_source_digest()}",
                 f"scipy {scipy.__version__} / numpy {np.__version__}")
+
+    def prepare(self, nlp: NLP, options: Mapping[str, Any] | None = None) -> None:
+        """The pattern-only set-up of ``nlp`` (structure.py: index maps, the augmented
+        systems' symbolic factorizations), kept for every later solve on it or a copy."""
+        opts = self.check_options(options or {})
+        structure.prepared(nlp, newton_inner=opts["inner"] == "newton")
 
     def _solve(self, nlp: NLP, x0: np.ndarray, lam_g0: np.ndarray | None,
                lam_x0: np.ndarray | None, opts: dict[str, Any]) -> Result:
