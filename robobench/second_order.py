@@ -30,9 +30,11 @@ ones never form Z. The verdict comes from inertia: by Gould's theorem the KKT ma
 eigenvalues below s, counted by Sylvester's law from the pivots of one sparse LU with symmetric
 (diagonal) pivoting, at s = -c_fail and s = +c. The value itself, the smallest eigenvalue of
 H + J' J / delta (which tends to e_S as delta -> 0), is found by shift-invert Lanczos (ARPACK
-eigsh) up to LANCZOS_MAX_N free variables; above, second_order_min_eig is NaN and the reason
-gives the counts. At n = 10 000 Lanczos took 2-3 minutes without converging (bench-verify), the
-two factorizations a fraction of a second.
+eigsh) up to LANCZOS_MAX_N free variables when the counts say "positive definite" (or could not
+be made); otherwise, and above LANCZOS_MAX_N, second_order_min_eig is NaN and the reason gives
+the counts (the verdict is the counts' in every case where they exist, so it does not depend on
+whether the value was computed). At n = 10 000 Lanczos took 2-3 minutes without converging
+(bench-verify), the two factorizations a fraction of a second.
 """
 
 from __future__ import annotations
@@ -119,11 +121,20 @@ def _negative_pivots(K: sp.csc_matrix) -> int | None:
     return int(np.sum(d < 0))
 
 
-def _min_eig_lanczos(Hc: sp.csr_matrix, Jr: sp.csr_matrix, delta: float) -> float:
-    """Smallest eigenvalue of H + J'J/delta (-> e as delta -> 0) by shift-invert Lanczos."""
+def _min_eig_lanczos(Hc: sp.csr_matrix, Jr: sp.csr_matrix, delta: float,
+                     floor: float | None = None) -> float:
+    """Smallest eigenvalue of H + J'J/delta (-> e as delta -> 0) by shift-invert Lanczos.
+
+    ``floor``: a number known to lie below every eigenvalue (from the inertia counts), used as
+    the shift; without it the shift is a Gershgorin bound of H minus 1, far below the smallest
+    eigenvalue on the trajectory problems, where ARPACK then needed its 300 restarts (2 s at
+    arm-two-walls:N=20) and still did not converge."""
     nf, r = Hc.shape[0], Jr.shape[0]
-    radius = np.asarray(abs(Hc).sum(axis=1)).ravel() - np.abs(Hc.diagonal())
-    sigma = float(np.min(Hc.diagonal() - radius, initial=0.0)) - 1.0
+    if floor is None:
+        radius = np.asarray(abs(Hc).sum(axis=1)).ravel() - np.abs(Hc.diagonal())
+        sigma = float(np.min(Hc.diagonal() - radius, initial=0.0)) - 1.0
+    else:
+        sigma = floor
     lu = spla.splu(_kkt(Hc, Jr, sigma, delta), permc_spec="COLAMD")
     pad = np.zeros(r)
     JtJ = (Jr.T @ Jr).tocsr() / delta if r else None
@@ -151,12 +162,19 @@ def _curvature_sparse(Hf: sp.spmatrix, Jr: sp.spmatrix, h_max: float, c_lo: floa
     lo = _negative_pivots(_kkt(Hc, Jr, -c_lo, delta))
     hi = _negative_pivots(_kkt(Hc, Jr, c_hi, delta))
     value = float("nan")
-    if nf <= LANCZOS_MAX_N:
+    counted = lo is not None and hi is not None
+    # the value is only informative once the counts are known; Lanczos is cheap when the
+    # reduced Hessian is positive definite and slow (0.8 s at arm-two-walls:N=20, against
+    # 25 ms for the whole verification without it) when the penalised matrix has the large
+    # negative eigenvalues of a degenerate point, where the counts already give the verdict
+    if nf <= LANCZOS_MAX_N and (not counted or hi - r == 0):
         try:
-            value = _min_eig_lanczos(Hc, Jr, delta)
+            # positive definite by the counts: every eigenvalue of H + J'J/delta is above
+            # c_hi > 0, so 0 is a shift below all of them and next to the smallest
+            value = _min_eig_lanczos(Hc, Jr, delta, 0.0 if counted else None)
         except spla.ArpackNoConvergence:
             pass
-    if lo is None or hi is None:
+    if not counted:
         if np.isnan(value):
             raise RuntimeError("no symmetric factorization for the inertia, and Lanczos did "
                                "not converge")

@@ -202,6 +202,14 @@ def test_second_order_dense_and_sparse_paths_agree(monkeypatch):
     assert np.isfinite(dense.min_eig)
     assert sparse.min_eig == pytest.approx(dense.min_eig, rel=1e-5, abs=1e-6)
     assert sparse.verdict == dense.verdict
+    # not positive definite: the counts give the verdict and the value is not computed
+    # (Lanczos was the slow part of verification at degenerate contact points)
+    x1, lam_big = x + 0.3, 10 * lam_g
+    gx1, J1 = nlp.g_raw(x1), nlp.jac_raw(x1)
+    dense1 = second_order_test(nlp, x1, gx1, J1, lam_big, lam_x, Tolerances(), dense_max=10_000)
+    sparse1 = second_order_test(nlp, x1, gx1, J1, lam_big, lam_x, Tolerances(), dense_max=0)
+    assert dense1.verdict == sparse1.verdict == "fail" and dense1.min_eig < -0.5
+    assert np.isnan(sparse1.min_eig) and "2 reduced eigenvalue(s) < -" in sparse1.reason
     # above LANCZOS_MAX_N the verdict comes from inertia alone
     monkeypatch.setattr(second_order, "LANCZOS_MAX_N", 0)
     counted = second_order_test(nlp, x, gx, J, lam_g, lam_x, Tolerances(), dense_max=0)
