@@ -61,6 +61,8 @@ def test_fatrop_structured_matches_ipopt_on_arm_reach() -> None:
     assert res.solver_specific["structure"] == "stages"
     assert res.solver_specific["stages"] == 10
     assert res.solver_specific["stage_dims"]["nx"] == [14] * 10
+    tm = res.solver_specific["fatrop_timings"]
+    assert 0 < tm["compute_sd_time"] <= tm["time_total"] <= res.wall_time
     assert verify(nlp, res.x, res.lam_g, res.lam_x).verified
     ref = get_solver("casadi-ipopt")().solve(nlp.copy(), nlp.x0)
     assert abs(res.f - ref.f) <= 1e-6 * max(1.0, abs(ref.f))
