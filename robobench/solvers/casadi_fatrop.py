@@ -25,8 +25,8 @@ The mode used is ``solver_specific["structure"]``, the dimensions Fatrop ran wit
 ``solver_specific["stage_dims"]`` (its stats' nx/nu/ng), and Fatrop's own timers
 ``solver_specific["fatrop_timings"]`` (seconds: ``time_total``, ``compute_sd_time`` -- the
 Riccati search direction --, ``eval_hess_time``, ...), so that its linear algebra can be told
-from the evaluations and from CasADi's layer (wall_time - time_total) without rerunning. Results are mapped back to the NLP's
-order and sign before anything else sees them.
+from the evaluations and from CasADi's layer (wall_time - time_total) without rerunning.
+Results are mapped back to the NLP's order and sign before anything else sees them.
 
 Counting: one-to-one. Fatrop has no time limit and calls no iteration callback: max_time is
 not enforced by the solver (the runner's wall-clock limit still applies) and the trace is
@@ -142,7 +142,7 @@ class CasadiFatrop(CasadiSolver):
         rs = stats.get("return_status")
         dims = {k: [int(v) for v in stats[k]] for k in ("nx", "nu", "ng") if k in stats}
         fat = stats.get("fatrop") or {}
-        timings = {k: float(v) for k, v in fat.items() if k.endswith("_time")}
+        timings = {k: float(v) for k, v in fat.items() if "time" in k}
         return {"return_code": int(rs) if isinstance(rs, (int, np.integer)) else None,
                 "max_time_enforced": False, "stages": int(stats.get("N", -1)) + 1,
                 "structure": getattr(self, "_mode", "none"), "stage_dims": dims,
