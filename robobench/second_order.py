@@ -30,10 +30,11 @@ ones never form Z. The verdict comes from inertia: by Gould's theorem the KKT ma
 eigenvalues below s, counted by Sylvester's law from the pivots of one sparse LU with symmetric
 (diagonal) pivoting, at s = -c_fail and s = +c. The value itself, the smallest eigenvalue of
 H + J' J / delta (which tends to e_S as delta -> 0), is found by shift-invert Lanczos (ARPACK
-eigsh) up to LANCZOS_MAX_N free variables when the counts say "positive definite" (or could not
-be made); otherwise, and above LANCZOS_MAX_N, second_order_min_eig is NaN and the reason gives
-the counts (the verdict is the counts' in every case where they exist, so it does not depend on
-whether the value was computed). At n = 10 000 Lanczos took 2-3 minutes without converging
+eigsh) up to LANCZOS_MAX_N free variables when the counts say "positive definite" (first from a
+Gershgorin shift with LANCZOS_FIRST_ITER restarts, then from 0) or could not be made; otherwise,
+and above LANCZOS_MAX_N, second_order_min_eig is NaN and the reason gives the counts (the
+verdict is the counts' in every case where they exist, so it does not depend on whether the
+value was computed). At n = 10 000 Lanczos took 2-3 minutes without converging
 (bench-verify), the two factorizations a fraction of a second.
 """
 
@@ -66,6 +67,9 @@ PENALTY_DELTA = 1e-9
 #: above, the verdict comes from inertia alone and second_order_min_eig is NaN
 LANCZOS_MAX_N = 2_000
 LANCZOS_MAX_ITER = 300
+#: restarts allowed from the Gershgorin shift before the shift 0 is tried (positive definite
+#: points only, see _curvature_sparse)
+LANCZOS_FIRST_ITER = 20
 
 
 @dataclass
@@ -122,13 +126,13 @@ def _negative_pivots(K: sp.csc_matrix) -> int | None:
 
 
 def _min_eig_lanczos(Hc: sp.csr_matrix, Jr: sp.csr_matrix, delta: float,
-                     floor: float | None = None) -> float:
+                     floor: float | None = None, maxiter: int = LANCZOS_MAX_ITER) -> float:
     """Smallest eigenvalue of H + J'J/delta (-> e as delta -> 0) by shift-invert Lanczos.
 
     ``floor``: a number known to lie below every eigenvalue (from the inertia counts), used as
     the shift; without it the shift is a Gershgorin bound of H minus 1, far below the smallest
-    eigenvalue on the trajectory problems, where ARPACK then needed its 300 restarts (2 s at
-    arm-two-walls:N=20) and still did not converge."""
+    eigenvalue on the trajectory problems, where ARPACK sometimes needed its 300 restarts (2 s
+    at arm-two-walls:N=20) and still did not converge."""
     nf, r = Hc.shape[0], Jr.shape[0]
     if floor is None:
         radius = np.asarray(abs(Hc).sum(axis=1)).ravel() - np.abs(Hc.diagonal())
@@ -147,7 +151,7 @@ def _min_eig_lanczos(Hc: sp.csr_matrix, Jr: sp.csr_matrix, delta: float,
     OPinv = spla.LinearOperator((nf, nf), dtype=float, matvec=lambda v: lu.solve(
         np.concatenate([np.asarray(v, float).ravel(), pad]))[:nf])
     vals = spla.eigsh(M, k=1, sigma=sigma, which="LM", OPinv=OPinv, tol=1e-8,
-                      maxiter=LANCZOS_MAX_ITER, return_eigenvectors=False)
+                      maxiter=maxiter, return_eigenvectors=False)
     return float(vals[0])
 
 
@@ -169,9 +173,18 @@ def _curvature_sparse(Hf: sp.spmatrix, Jr: sp.spmatrix, h_max: float, c_lo: floa
     # negative eigenvalues of a degenerate point, where the counts already give the verdict
     if nf <= LANCZOS_MAX_N and (not counted or hi - r == 0):
         try:
-            # positive definite by the counts: every eigenvalue of H + J'J/delta is above
-            # c_hi > 0, so 0 is a shift below all of them and next to the smallest
-            value = _min_eig_lanczos(Hc, Jr, delta, 0.0 if counted else None)
+            if counted:
+                # positive definite by the counts. ARPACK's speed is not monotone in the shift:
+                # the Gershgorin shift is fastest where it converges at all (arm-reach:N=20:
+                # 8 ms, against 36 ms from 0), but fails on others (al's arm-two-walls:N=20
+                # point: 300 restarts, 1.9 s); 0, below every eigenvalue of H + J'J/delta by
+                # the counts, converged on all the stored points (0.025 s there)
+                try:
+                    value = _min_eig_lanczos(Hc, Jr, delta, None, LANCZOS_FIRST_ITER)
+                except spla.ArpackNoConvergence:
+                    value = _min_eig_lanczos(Hc, Jr, delta, 0.0)
+            else:
+                value = _min_eig_lanczos(Hc, Jr, delta, None)
         except spla.ArpackNoConvergence:
             pass
     if not counted:
