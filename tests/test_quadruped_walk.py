@@ -59,23 +59,32 @@ def test_problem_metrics_hook() -> None:
     nlp = build_problem("quadruped-walk:N=2")
     m = json.loads(gait.problem_metrics(nlp, nlp.x0, True))
     assert m["lift_offs"] == [0, 0, 0, 0] and not m["gait"] and m["gait_class"] == "none"
-    assert gait.problem_metrics(build_problem("block-1d"), np.zeros(60), True) == ""
+    assert len(m["stance"]) == 4 and all(all(s) for s in m["stance"])
+    assert gait.problem_metrics(build_problem("block-1d"), np.zeros(60), True) is None
+    assert gait.problem_metrics(nlp, np.full(nlp.n, np.nan), True) is None
 
 
-def test_small_instance_solved_by_ipopt() -> None:
-    """Standing in place with the prescribed all-stance schedule (d = 0, N = 2, no pairs):
-    Ipopt converges to a verified point that satisfies the model (dynamics defect, coupling)
-    and keeps every foot on the ground. (With the pairs, product-eq, Ipopt declares even this
-    instance locally infeasible from its feasible start: docs/locomotion.md.)"""
-    from robobench.bench.worker import solved_flag
-    from robobench.kkt import verify
-    from robobench.solvers import get_solver
+def test_small_instance_solved_by_ipopt_stores_its_metrics(tmp_path) -> None:
+    """Standing in place with the prescribed all-stance schedule (d = 0, N = 2, no pairs), run
+    by the harness: Ipopt converges to a verified point that satisfies the model (dynamics
+    defect, coupling) and keeps every foot on the ground, and the row's ``problem_metrics``
+    column holds the gait metrics of the stored x. (With the pairs, product-eq, Ipopt
+    declares even this instance locally infeasible from its feasible start:
+    docs/locomotion.md.)"""
+    import json
 
-    nlp = build_problem("quadruped-walk:N=2,d=0.0,contacts=1111.1111.1111.1111")
-    res = get_solver("ipopt")().solve(nlp, nlp.x0, None, None, {"max_time": 120})
-    assert res.status.value in ("converged", "acceptable"), res.message
-    ver = verify(nlp, res.x, res.lam_g, res.lam_x)
-    assert solved_flag(ver), ver.as_row()
-    m = gait.metrics_from_solution(nlp.definition, res.x, True)
+    from robobench.bench.runner import execute_plan
+    from robobench.bench.spec import RunSpec
+    from robobench.bench.store import Store
+
+    pid = "quadruped-walk:N=2,d=0.0,contacts=1111.1111.1111.1111"
+    store = Store(tmp_path)
+    execute_plan([RunSpec("test", pid, "ipopt", {}, "product-eq", "reference", 0,
+                          timeout=240.0)], store)
+    r = store.runs(heavy=True).iloc[0]
+    assert r["status"] in ("converged", "acceptable") and r["solved"], r["verify_reason"]
+    m = json.loads(r["problem_metrics"])
     assert m["defect"] < 1e-6 and m["coupling"] < 1e-6 and m["penetration"] < 1e-6
-    assert m["lift_offs"] == [0, 0, 0, 0] and m["slip"] < 1e-6
+    assert m["lift_offs"] == [0, 0, 0, 0] and m["slip"] < 1e-6 and not m["gait"]
+    again = gait.metrics_from_solution(problem_definition(pid), np.asarray(r["x"]), True)
+    assert m["stance"] == again["stance"] and m["duty_factor"] == again["duty_factor"]

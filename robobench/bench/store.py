@@ -20,7 +20,8 @@ to a temporary file in the same directory and renamed into place (``os.replace``
 POSIX), so a killed driver or a concurrent one never leaves a half-written run that would be
 mistaken for a finished one, and two writers of the same run_key leave exactly one row.
 Every column has one fixed type (``RUNS_SCHEMA``), so fragments concatenate without coercion;
-docs/results.md documents each column.
+docs/results.md documents each column. A column added later (``ADDED_COLUMNS``) reads as null
+from the fragments and packs written before it, so an old store needs no migration.
 """
 
 from __future__ import annotations
@@ -57,6 +58,7 @@ RUNS_SCHEMA = pa.schema([
     ("second_order_min_eig", pa.float64()), ("second_order_reason", pa.string()),
     ("f", pa.float64()), ("f_best", pa.float64()),
     ("obj_gap", pa.float64()), ("contact_mode", pa.string()),
+    ("problem_metrics", pa.string()),
     ("iterations", pa.int64()), ("inner_iterations", pa.int64()),
     ("cg_iterations", pa.int64()),
     ("n_f", pa.int64()), ("n_grad", pa.int64()), ("n_g", pa.int64()), ("n_jac", pa.int64()),
@@ -76,6 +78,11 @@ TRACES_SCHEMA = pa.schema([
     ("n_grad", pa.int64()), ("time", pa.float64()), ("mu", pa.float64()),
     ("outer", pa.int64()), ("extra", pa.string()),
 ])
+
+#: columns added to RUNS_SCHEMA after stores were written without them: a fragment or pack
+#: that lacks one reads back with nulls there (any other missing column is an error: a
+#: foreign file). Add a column here, never only to the schema, when it joins an existing store.
+ADDED_COLUMNS = frozenset({"problem_metrics"})
 
 _STATUS_SCHEMA = pa.schema([RUNS_SCHEMA.field("status"), RUNS_SCHEMA.field("verified")])
 
@@ -217,9 +224,17 @@ class Store:
         return keys
 
     def _read(self, path: Path, schema: pa.Schema) -> pa.Table | None:
-        """The columns of ``schema`` from one fragment, or None (reported) if it is unreadable."""
+        """The columns of ``schema`` from one fragment, or None (reported) if it is unreadable.
+
+        A fragment written before a column of ADDED_COLUMNS existed reads with nulls there."""
         try:
-            return pq.read_table(path, columns=schema.names).cast(schema)
+            have = set(pq.read_schema(path).names)
+            lacking = [n for n in schema.names if n not in have and n in ADDED_COLUMNS]
+            table = pq.read_table(path, columns=[n for n in schema.names if n not in lacking])
+            for n in lacking:
+                table = table.append_column(schema.field(n), pa.nulls(table.num_rows,
+                                                                      schema.field(n).type))
+            return table.select(schema.names).cast(schema)
         except Exception as exc:  # corrupted, partial or foreign file: report and skip
             self.problems.append((str(path), f"{type(exc).__name__}: {exc}".splitlines()[0]))
             return None

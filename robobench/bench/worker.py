@@ -26,6 +26,7 @@ from robobench.bench.spec import MPCC_HOMOTOPY, RunSpec, transcription
 from robobench.kkt import Verification, verify
 from robobench.nlp import NLP, Counters
 from robobench.problems import build_problem
+from robobench.problems.gait import problem_metrics
 from robobench.solvers import get_solver
 from robobench.solvers.base import Result, Solver, Status
 
@@ -204,6 +205,7 @@ def verification_fields(nlp: NLP, res: Result) -> dict[str, Any]:
     out.update(f=f, solved=solved_flag(ver), f_best=fb,
                obj_gap=(f - fb) if fb is not None and np.isfinite(f) else None,
                contact_mode=contact_mode(nlp, res.x))
+    out["problem_metrics"] = problem_metrics(nlp, res.x, out["solved"])
     return out
 
 

@@ -200,22 +200,20 @@ def metrics_from_solution(definition: Any, x: Any, solved: bool = True) -> dict[
     return out
 
 
-def problem_metrics(nlp: Any, x: Any, solved: bool) -> str:
-    """The hook for a per-run store column: JSON of :func:`metrics_from_solution` (the stance
-    matrix and swing intervals left out) for a ``locomotion`` problem, "" otherwise.
-
-    Meant for bench/worker.py's ``verification_fields`` as one line,
-    ``out["problem_metrics"] = problem_metrics(nlp, res.x, out["solved"])``, with a string
-    column of that name in the store's schema; until then the report computes the same
-    metrics from the stored x (report/sections/locomotion.py)."""
+def problem_metrics(nlp: Any, x: Any, solved: bool) -> str | None:
+    """The run's ``problem_metrics`` store column: JSON of :func:`metrics_from_solution` for a
+    ``locomotion`` problem (stance matrix and swing intervals included, so the report draws a
+    gait diagram without recomputing it), None (a null) for every other problem or without a
+    finite point. bench/worker.py's ``verification_fields`` calls it for every run; the
+    report reads it and recomputes from the stored x only for rows that lack it (stores
+    written before the column existed)."""
     import json
 
     d = getattr(nlp, "definition", nlp)
     if "locomotion" not in getattr(d, "info", {}):
-        return ""
+        return None
     m = metrics_from_solution(d, x, solved)
-    return json.dumps({k: v for k, v in m.items() if k not in ("stance", "swings")},
-                      default=float)
+    return json.dumps(m, default=float) if m else None
 
 
 __all__ = ["GAIT_CLEARANCE", "GAIT_PENETRATION", "GAIT_SLIP", "STANCE_HEIGHT", "classify",

@@ -31,26 +31,49 @@ def rate_text(k: int, n: int) -> str:
     return f"{k}/{n} [{lo:.0%}, {hi:.0%}]" if n else "-"
 
 
+def _stored_metrics(text: Any) -> dict[str, Any] | None:
+    """The run's ``problem_metrics`` column parsed, or None where the row has none (a store
+    written before the column existed, or a run without a finite point)."""
+    import json
+
+    if not isinstance(text, str) or not text:
+        return None
+    try:
+        return json.loads(text)
+    except ValueError:
+        return None
+
+
 def judged(ctx: ReportContext, df: pd.DataFrame) -> pd.DataFrame:
     """The runs with their gait metrics (columns gait, gait_class, footfall, lift_offs, slip,
-    penetration, clearance_min, metrics), from the stored x."""
+    penetration, clearance_min, metrics): the stored ``problem_metrics`` where the row has
+    them, else computed from the stored x (read for those rows only). ``gait`` is always
+    re-judged with the row's own ``solved``, so a re-verified store stays consistent."""
     from robobench.problems import gait
     from robobench.problems.registry import problem_definition
 
-    df = ctx.with_x(df)
+    df = df.reset_index(drop=True)
+    col = df["problem_metrics"] if "problem_metrics" in df else pd.Series([None] * len(df))
+    stored = [_stored_metrics(v) for v in col]
+    missing = df[[m is None for m in stored]]
+    xs = (ctx.with_x(missing[["run_key"]]).set_index("run_key")["x"] if not missing.empty
+          else pd.Series(dtype=object))
     rows: list[dict[str, Any]] = []
-    for _, r in df.iterrows():
-        x = r.get("x")
-        ok = x is not None and len(x) > 0
-        m = gait.metrics_from_solution(problem_definition(r["problem"]), np.asarray(x, float),
-                                       bool(r["solved"])) if ok else {}
-        rows.append({"gait": bool(m.get("gait", False)), "gait_class": m.get("gait_class", ""),
+    for i, r in df.iterrows():
+        m = stored[i]
+        if m is None:
+            x = xs.get(r["run_key"])
+            ok = x is not None and len(x) > 0
+            m = gait.metrics_from_solution(problem_definition(r["problem"]),
+                                           np.asarray(x, float), bool(r["solved"])) if ok else {}
+        rows.append({"gait": gait.is_gait(m, bool(r["solved"])),
+                     "gait_class": m.get("gait_class", ""),
                      "footfall": m.get("footfall_order", ""),
                      "lift_offs": "/".join(map(str, m.get("lift_offs", []))),
                      "slip": m.get("slip", np.nan), "penetration": m.get("penetration", np.nan),
                      "clearance_min": min(m["clearance"]) if m.get("clearance") else np.nan,
                      "metrics": m})
-    return pd.concat([df.reset_index(drop=True), pd.DataFrame(rows)], axis=1)
+    return pd.concat([df, pd.DataFrame(rows)], axis=1)
 
 
 def summary(runs: pd.DataFrame) -> pd.DataFrame:
@@ -74,7 +97,7 @@ def _best(g: pd.DataFrame) -> tuple[pd.Series | None, str]:
     """The run to draw and what it is: the best gait, else the best solved run, else (so that
     an unsolved study still shows what the solvers reached) the unsolved run with the lowest
     objective among those whose point has every foot stepping, else any with a point."""
-    has_x = g["x"].map(lambda v: v is not None and len(v) > 0)
+    has_x = g["metrics"].map(bool)  # metrics exist exactly where the run left a finite point
     stepping = g["metrics"].map(lambda m: bool(m.get("steps_ok", False)))
     for mask, kind in ((g["gait"], "gait"), (g["solved"], "solved run (no gait)"),
                        (has_x & stepping, "run, NOT solved (feet step)"),
@@ -188,7 +211,8 @@ def section_locomotion(ctx: ReportContext) -> str | None:
         if best is None or not best["metrics"] or pairs >= MAX_FIGURE_PAIRS:
             continue
         pairs += 1
-        fig = run_figure(prob, np.asarray(best["x"], float), best["metrics"])
+        x = ctx.with_x(pd.DataFrame({"run_key": [best["run_key"]]}))["x"].iloc[0]
+        fig = run_figure(prob, np.asarray(x, float), best["metrics"])
         body += ctx.figure(fig, f"locomotion-{prob}-{cfg}",
                            f"{prob}, {cfg}: the best {kind} (f = {best['f']:.4g}, start "
                            f"{best['start']}#{best['seed']}). Top: stance per foot against time "
