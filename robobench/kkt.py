@@ -48,7 +48,9 @@ whenever a study loosens the scaled tolerances.
 The least-squares fallback (:func:`lsq_multipliers`) is sparse on large problems: one sparse
 LU of a regularised augmented system per round of a bounded primal-dual active-set loop on the
 multipliers' signs; when those multipliers fail, an exact sign-constrained fit (sparse TRF +
-LSMR) is tried before the point is rejected. Small problems (LSQ_DENSE_MAX_COLS active
+LSMR) is tried before the point is rejected, at points that pass the primal and MPCC tests
+(elsewhere no multipliers could make them pass, and the exact fit is the costly part: minutes at
+n ~ 5 000). Small problems (LSQ_DENSE_MAX_COLS active
 constraints, LSQ_DENSE_MAX entries) use the exact dense BVLS directly. ``robobench
 bench-verify`` measures it.
 """
@@ -416,7 +418,13 @@ def verify(nlp: NLP, x: np.ndarray | None, lam_g: np.ndarray | None = None,
         meas = _dual_measures(nlp, x, gx, grad, J, *returned, tol)
         stat_ret = meas.stat
         candidates.append(("returned", *returned, meas))
-    for exact in (False, True):  # the fast sparse fit, then (if it fails) the exact one
+    # a point that fails the primal or MPCC test fails whatever its multipliers: the exact fit
+    # (TRF + LSMR: its cost grows with n times the LSMR iterations, > 120 s at n ~ 5 000) could
+    # only lower the stationarity it reports, never change the verdict, so it is not tried
+    primal_fails = (inf_pr_s > tol.primal or inf_pr > tol.primal_abs
+                    or bool(nlp.meta.n_comp and not mpcc <= tol.mpcc))
+    for exact in ((False,) if primal_fails else (False, True)):
+        # the fast sparse fit, then (if it fails, at a primal-feasible point) the exact one
         if any(c[3].passes(tol) for c in candidates):
             break
         lg, lx = lsq_multipliers(nlp, x, gx, grad, J, tol, exact)

@@ -277,3 +277,29 @@ def test_inertia_path_finds_saddles_and_minima(f_of, verdict, monkeypatch):
     dense = second_order_test(*args)
     sparse = second_order_test(*args, dense_max=0)
     assert dense.verdict == sparse.verdict == verdict, (dense.reason, sparse.reason)
+
+
+def test_the_exact_fit_is_tried_only_where_it_could_change_the_verdict(monkeypatch):
+    """The exact sign-constrained fit (minutes at n ~ 5 000) runs after the fast one fails at a
+    primal-feasible point, and not at a primal-infeasible one, which fails whatever its
+    multipliers."""
+    import robobench.kkt as K
+    from robobench.problems.classic import eq_qp_data
+
+    calls: list[bool] = []
+    real = K.lsq_multipliers
+
+    def spy(*args, **kw):
+        calls.append(bool(kw.get("exact", args[6] if len(args) > 6 else False)))
+        return real(*args, **kw)
+
+    monkeypatch.setattr(K, "lsq_multipliers", spy)
+    nlp = build_problem("eq-qp")
+    x, _ = eq_qp_solution()
+    _, _, A, _ = eq_qp_data()
+    null = np.linalg.svd(A)[2][-1]
+    v = K.verify(nlp, x + 0.1 * null)  # feasible, not stationary: fast, then exact
+    assert not v.verified and calls == [False, True]
+    calls.clear()
+    v = K.verify(nlp, x + 0.1 * null + 0.1 * A[0])  # infeasible too: the fast fit only
+    assert not v.verified and "primal infeasibility" in v.reason and calls == [False]
