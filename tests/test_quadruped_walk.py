@@ -22,6 +22,22 @@ def test_registry_tags_and_default_size() -> None:
         problem_definition("quadruped-walk:N=2,contacts=1111.0000")
 
 
+def test_noslip_rows_0_drops_exactly_the_products() -> None:
+    """noslip_rows=0 leaves out the 2 rows per foot and collocation point f_n v_t = 0 and
+    nothing else (the rows compared as values at a random point)."""
+    from collections import Counter
+
+    import casadi as ca
+
+    a = problem_definition("quadruped-walk:N=2")
+    b = problem_definition("quadruped-walk:N=2,noslip_rows=0")
+    assert a.x.numel() == b.x.numel() and a.g.numel() - b.g.numel() == 2 * 4 * 2 * 2
+    x = np.random.default_rng(0).uniform(a.start_lb, a.start_ub)
+    ga, gb = (Counter(np.round(np.asarray(ca.Function("g", [d.x], [d.g])(x)).ravel(), 9))
+              for d in (a, b))
+    assert sum((ga - gb).values()) == 32 and not gb - ga
+
+
 def test_feet_and_com_match_pinocchio() -> None:
     cm = centroidal.model()
     model = cm.robot.model

@@ -16,7 +16,8 @@ h_i the height of the foot above the ground z = 0 and v_i its velocity:
 
     0 <= f_n,i  ⟂  h_i >= 0                                 (the contact, one pair)
     -K_CLEAR h_i <= v_x,i, v_y,i <= K_CLEAR h_i             (clearance law, 4 rows)
-    friction=noslip:  f_n,i v_x,i = f_n,i v_y,i = 0 (2 rows), |f_x|, |f_y| <= f_n (4 rows)
+    friction=noslip:  f_n,i v_x,i = f_n,i v_y,i = 0 (2 rows; noslip_rows=0: left out, as the
+                      clearance law and the pair imply them), |f_x|, |f_y| <= f_n (4 rows)
     friction=cone:    |f_x,i|, |f_y,i| <= mu f_n,i          (linearised Coulomb pyramid, 4 rows)
 
 The clearance law lets a foot move sideways only as fast as K_CLEAR = 25 /s times its height
@@ -102,6 +103,9 @@ PARAMS = {
     "friction": ParamSpec(str, "noslip", "tangential contact: noslip (f_n v_t = 0) or cone "
                           "(linearised Coulomb pyramid)", choices=("noslip", "cone")),
     "mu": ParamSpec(float, 0.7, "friction coefficient of friction=cone", low=0.05, high=2.0),
+    "noslip_rows": ParamSpec(int, 1, "friction=noslip: 1 imposes f_n v_t = 0 (2 rows per foot "
+                             "and point); 0 leaves them out (implied by the clearance law and "
+                             "the pair: _foot_rows)", choices=(0, 1)),
     "contacts": ParamSpec(str, "", "prescribed schedule (reference rows): per foot LF.RF.LH.RH "
                           "a string of 1 (stance) / 0 (swing), one per collocation point; "
                           "empty: the solver chooses"),
@@ -193,8 +197,16 @@ def _model_rows(m: cen.CentroidalModel, feet: _Feet) -> list[PathConstraint]:
         (moment, "moment of the forces"))]
 
 
-def _foot_rows(feet: _Feet, friction: str, mu: float) -> list[PathConstraint]:
-    """Clearance law and friction rows per foot (module docstring), at the collocation points."""
+def _foot_rows(feet: _Feet, friction: str, mu: float, noslip_rows: int = 1
+               ) -> list[PathConstraint]:
+    """Clearance law and friction rows per foot (module docstring), at the collocation points.
+
+    The no-slip products f_n v_t = 0 (``noslip_rows=1``) add nothing to the feasible set: a
+    foot with f_n > 0 has h = 0 (the pair), and then the clearance law gives |v_t| <= 0. At a
+    stance foot they are two more active rows in the span of (dh, dv_x, dv_y), beside the h
+    bound, the pair's row and the four clearance rows, and their multipliers carry the
+    indefinite curvature lam (df_n dv_t) into the Lagrangian; ``noslip_rows=0`` leaves them
+    out (the friction bound |f_t| <= f_n stays)."""
     rows: list[PathConstraint] = []
     bound = MU_NOSLIP if friction == "noslip" else mu
     for i, leg in enumerate(LEGS):
@@ -209,7 +221,7 @@ def _foot_rows(feet: _Feet, friction: str, mu: float) -> list[PathConstraint]:
 
         rows.append(PathConstraint(clear, 0.0, INF, f"clearance {leg}", where="collocation"))
         rows.append(PathConstraint(cone, 0.0, INF, f"friction {leg}", where="collocation"))
-        if friction == "noslip":
+        if friction == "noslip" and noslip_rows:
             def noslip(z: Any, zd: Any, u: Any, w: Any, t: float, i: int = i) -> Any:
                 return _f(u, i)[2] * feet(w)[1][:2, i]
 
@@ -284,7 +296,8 @@ def _ends(ocp: OCP, z0: np.ndarray, d: float, periodic: int) -> None:
 
 @register_problem("quadruped-walk", "traj", params=PARAMS, tags=("locomotion", "contact"))
 def quadruped_walk(d: float = 0.3, T: float = 1.0, N: int = 20, periodic: int = 0,
-                   friction: str = "noslip", mu: float = 0.7, contacts: str = "") -> ProblemDef:
+                   friction: str = "noslip", mu: float = 0.7, noslip_rows: int = 1,
+                   contacts: str = "") -> ProblemDef:
     """HyQ walks d metres in T seconds, contacts chosen by the solver (complementarity)."""
     m = cen.model()
     r = m.robot
@@ -314,7 +327,7 @@ def quadruped_walk(d: float = 0.3, T: float = 1.0, N: int = 20, periodic: int = 
                        "tau_z"],
               w_names=[*(f"qp{j}" for j in range(cen.NQ)), *(f"vp{j}" for j in range(cen.NQ)),
                        *(f"h{leg}" for leg in LEGS)])
-    ocp.path_constraints += _model_rows(m, feet) + _foot_rows(feet, friction, mu)
+    ocp.path_constraints += _model_rows(m, feet) + _foot_rows(feet, friction, mu, noslip_rows)
     ocp.path_constraints.append(_grid_rows(m))
     if sched is None:
         for i, leg in enumerate(LEGS):
