@@ -38,6 +38,29 @@ def test_noslip_rows_0_drops_exactly_the_products() -> None:
     assert sum((ga - gb).values()) == 32 and not gb - ga
 
 
+def test_clearance_ratio_sizes_and_start() -> None:
+    """clearance=ratio: 8 speed ratios in [-1, 1] per collocation point, 2 equalities per foot
+    and point instead of 4 inequalities; the standing start satisfies them (s = 0): it
+    violates the same rows as with clearance=ineq."""
+    import casadi as ca
+
+    a = problem_definition("quadruped-walk:N=2")
+    b = problem_definition("quadruped-walk:N=2,clearance=ratio")
+    P = 2 * 2
+    assert b.x.numel() - a.x.numel() == 8 * P
+    assert a.g.numel() - b.g.numel() == 2 * 4 * P
+    assert int(np.sum(b.lbg == b.ubg)) - int(np.sum(a.lbg == a.ubg)) == 2 * 4 * P
+    s_box = (b.lbx == -1.0) & (b.ubx == 1.0)
+    assert s_box.sum() == 8 * P
+
+    def violated(d):  # the start is infeasible only in the task rows (standing at d)
+        g0 = np.asarray(ca.Function("g", [d.x], [d.g])(d.x0)).ravel()
+        return np.sort(g0[(g0 < d.lbg - 1e-9) | (g0 > d.ubg + 1e-9)])
+
+    assert violated(a).size > 0
+    np.testing.assert_array_equal(violated(a), violated(b))
+
+
 def test_feet_and_com_match_pinocchio() -> None:
     cm = centroidal.model()
     model = cm.robot.model

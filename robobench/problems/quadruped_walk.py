@@ -103,6 +103,10 @@ PARAMS = {
     "friction": ParamSpec(str, "noslip", "tangential contact: noslip (f_n v_t = 0) or cone "
                           "(linearised Coulomb pyramid)", choices=("noslip", "cone")),
     "mu": ParamSpec(float, 0.7, "friction coefficient of friction=cone", low=0.05, high=2.0),
+    "clearance": ParamSpec(str, "ineq", "clearance law at the collocation points: ineq "
+                           "(-K h <= v_t <= K h, 4 rows per foot) or ratio (v_t = K h s_t with "
+                           "s_t in [-1, 1], 2 equalities and 2 more point variables per foot: "
+                           "_foot_rows)", choices=("ineq", "ratio")),
     "noslip_rows": ParamSpec(int, 1, "friction=noslip: 1 imposes f_n v_t = 0 (2 rows per foot "
                              "and point); 0 leaves them out (implied by the clearance law and "
                              "the pair: _foot_rows)", choices=(0, 1)),
@@ -137,12 +141,18 @@ def static_forces(m: cen.CentroidalModel, q: np.ndarray) -> np.ndarray:
 
 
 #: layout of the point variables w: the point's configuration q_p (18) and velocity v_p (18),
-#: copies of the state's (linear rows), and the foot heights h (4); of the controls: q'' (18),
+#: copies of the state's (linear rows), the foot heights h (4) and, with clearance=ratio, the
+#: speed ratios s (8: s_x, s_y per foot, from _S); of the controls: q'' (18),
 #: forces f_i = u[18+3i:21+3i], the moment tau (3) of the forces about the CoM
 NW = 2 * cen.NQ + 4
+NW_RATIO = NW + 8
 NU = cen.NU + 3
 TAU = cen.NU
 _H = 2 * cen.NQ
+_S = _H + 4
+#: weight of the speed ratios' regularisation (clearance=ratio): s is free at a foot on the
+#: ground (v_t = 0 whatever s), and a small cost keeps the reduced Hessian regular there
+K_S = 1e-4
 
 
 def _f(u: Any, i: int) -> Any:
@@ -180,7 +190,7 @@ def _model_rows(m: cen.CentroidalModel, feet: _Feet) -> list[PathConstraint]:
         return ca.vertcat(w[:cen.NQ] - z[:cen.NQ], w[cen.NQ:_H] - zd[:cen.NQ])
 
     def height(z: Any, zd: Any, u: Any, w: Any, t: float) -> Any:
-        return w[_H:] - feet(w)[0][2, :].T
+        return w[_H:_S] - feet(w)[0][2, :].T
 
     def coupling(z: Any, zd: Any, u: Any, w: Any, t: float) -> Any:
         zz = ca.vertcat(w[:cen.NQ], z[cen.NQ:])
@@ -197,8 +207,8 @@ def _model_rows(m: cen.CentroidalModel, feet: _Feet) -> list[PathConstraint]:
         (moment, "moment of the forces"))]
 
 
-def _foot_rows(feet: _Feet, friction: str, mu: float, noslip_rows: int = 1
-               ) -> list[PathConstraint]:
+def _foot_rows(feet: _Feet, friction: str, mu: float, noslip_rows: int = 1,
+               clearance: str = "ineq") -> list[PathConstraint]:
     """Clearance law and friction rows per foot (module docstring), at the collocation points.
 
     The no-slip products f_n v_t = 0 (``noslip_rows=1``) add nothing to the feasible set: a
@@ -206,7 +216,14 @@ def _foot_rows(feet: _Feet, friction: str, mu: float, noslip_rows: int = 1
     stance foot they are two more active rows in the span of (dh, dv_x, dv_y), beside the h
     bound, the pair's row and the four clearance rows, and their multipliers carry the
     indefinite curvature lam (df_n dv_t) into the Lagrangian; ``noslip_rows=0`` leaves them
-    out (the friction bound |f_t| <= f_n stays)."""
+    out (the friction bound |f_t| <= f_n stays).
+
+    ``clearance=ratio`` writes the clearance law as v_t = K_CLEAR h s_t with s_t in [-1, 1]
+    (point variables): the same set, but a foot on the ground (h = 0, prescribed or chosen)
+    gets v_t = 0 as two equalities with independent gradients (dv_t - K s_t dh), where the
+    four inequalities K h -+ v_t >= 0 pinch v_t to 0 with no interior (an interior-point
+    method's worst case) and are, with the h bound, five active rows in a 3-dimensional
+    span."""
     rows: list[PathConstraint] = []
     bound = MU_NOSLIP if friction == "noslip" else mu
     for i, leg in enumerate(LEGS):
@@ -214,12 +231,21 @@ def _foot_rows(feet: _Feet, friction: str, mu: float, noslip_rows: int = 1
             hk, v = K_CLEAR * w[_H + i], feet(w)[1][:, i]
             return ca.vertcat(hk - v[0], hk + v[0], hk - v[1], hk + v[1])
 
+        def ratio(z: Any, zd: Any, u: Any, w: Any, t: float, i: int = i) -> Any:
+            hk, v = K_CLEAR * w[_H + i], feet(w)[1][:, i]
+            return ca.vertcat(v[0] - hk * w[_S + 2 * i], v[1] - hk * w[_S + 2 * i + 1])
+
         def cone(z: Any, zd: Any, u: Any, w: Any, t: float, i: int = i) -> Any:
             f = _f(u, i)
             return ca.vertcat(bound * f[2] - f[0], bound * f[2] + f[0], bound * f[2] - f[1],
                               bound * f[2] + f[1])
 
-        rows.append(PathConstraint(clear, 0.0, INF, f"clearance {leg}", where="collocation"))
+        if clearance == "ratio":
+            rows.append(PathConstraint(ratio, 0.0, 0.0, f"clearance {leg}",
+                                       where="collocation"))
+        else:
+            rows.append(PathConstraint(clear, 0.0, INF, f"clearance {leg}",
+                                       where="collocation"))
         rows.append(PathConstraint(cone, 0.0, INF, f"friction {leg}", where="collocation"))
         if friction == "noslip" and noslip_rows:
             def noslip(z: Any, zd: Any, u: Any, w: Any, t: float, i: int = i) -> Any:
@@ -252,7 +278,8 @@ def _grid_rows(m: cen.CentroidalModel) -> PathConstraint:
     return PathConstraint(rows, 0.0, INF, "feet at the grid points", where="grid")
 
 
-def _cost(feet: _Feet, q_ref: np.ndarray, h_grid: float) -> tuple[Any, Any]:
+def _cost(feet: _Feet, q_ref: np.ndarray, h_grid: float, ratios: bool = False
+          ) -> tuple[Any, Any]:
     qj_ref = ca.DM(q_ref[6:])
 
     def running(z: Any, zd: Any, u: Any, t: float) -> Any:
@@ -261,7 +288,8 @@ def _cost(feet: _Feet, q_ref: np.ndarray, h_grid: float) -> tuple[Any, Any]:
 
     def touchdown(z: Any, zd: Any, u: Any, w: Any, t: float) -> Any:
         v = feet(w)[1]
-        return h_grid * K_TD * sum(v[2, i] ** 2 / (1 + w[_H + i] / H_TD) for i in range(4))
+        td = h_grid * K_TD * sum(v[2, i] ** 2 / (1 + w[_H + i] / H_TD) for i in range(4))
+        return td + h_grid * K_S * ca.sumsqr(w[_S:_S + 8]) if ratios else td
 
     return running, touchdown
 
@@ -296,8 +324,8 @@ def _ends(ocp: OCP, z0: np.ndarray, d: float, periodic: int) -> None:
 
 @register_problem("quadruped-walk", "traj", params=PARAMS, tags=("locomotion", "contact"))
 def quadruped_walk(d: float = 0.3, T: float = 1.0, N: int = 20, periodic: int = 0,
-                   friction: str = "noslip", mu: float = 0.7, noslip_rows: int = 1,
-                   contacts: str = "") -> ProblemDef:
+                   friction: str = "noslip", mu: float = 0.7, clearance: str = "ineq",
+                   noslip_rows: int = 1, contacts: str = "") -> ProblemDef:
     """HyQ walks d metres in T seconds, contacts chosen by the solver (complementarity)."""
     m = cen.model()
     r = m.robot
@@ -308,10 +336,13 @@ def quadruped_walk(d: float = 0.3, T: float = 1.0, N: int = 20, periodic: int = 
                            np.full(3, -INF)])
     u_ub = np.concatenate([np.full(cen.NQ, INF), np.tile([INF, INF, F_MAX], 4), np.full(3, INF)])
     u_guess = np.concatenate([np.zeros(cen.NQ), static_forces(m, z0[:cen.NQ]), np.zeros(3)])
-    w_lb = np.concatenate([np.full(_H, -INF), np.zeros(4)])
-    w_guess = np.concatenate([z0[:cen.NQ], np.zeros(cen.NQ + 4)])
+    ratios = clearance == "ratio"
+    n_s = 8 if ratios else 0
+    w_lb = np.concatenate([np.full(_H, -INF), np.zeros(4), -np.ones(n_s)])
+    w_ub = np.concatenate([np.full(_H + 4, INF), np.ones(n_s)])
+    w_guess = np.concatenate([z0[:cen.NQ], np.zeros(cen.NQ + 4 + n_s)])
     feet = _Feet(m)
-    running, touchdown = _cost(feet, np.asarray(r.q_ref), T / N)
+    running, touchdown = _cost(feet, np.asarray(r.q_ref), T / N, ratios)
 
     def dynamics(z: Any, zd: Any, u: Any) -> Any:  # linear: q'' = a, c'' = g (sum f - e_z),
         f = ca.reshape(u[cen.NQ:cen.NU], 3, 4)     # k'' = g tau
@@ -320,14 +351,17 @@ def quadruped_walk(d: float = 0.3, T: float = 1.0, N: int = 20, periodic: int = 
 
     ocp = OCP(nq=cen.NZ, nu=NU, T=T, dynamics=dynamics, running_cost=running,
               point_cost=touchdown, q_lb=lo, q_ub=hi, state_bounds_at="grid", u_lb=u_lb,
-              u_ub=u_ub, q_guess=z0, u_guess=u_guess, nw=NW, w_lb=w_lb, w_guess=w_guess,
+              u_ub=u_ub, q_guess=z0, u_guess=u_guess, nw=NW_RATIO if ratios else NW, w_lb=w_lb,
+              w_ub=w_ub, w_guess=w_guess,
               q_names=[*(f"q{j}" for j in range(cen.NQ)), "cx", "cy", "cz", "kx", "ky", "kz"],
               u_names=[*(f"a{j}" for j in range(cen.NQ)),
                        *(f"f{leg}_{ax}" for leg in LEGS for ax in "xyz"), "tau_x", "tau_y",
                        "tau_z"],
               w_names=[*(f"qp{j}" for j in range(cen.NQ)), *(f"vp{j}" for j in range(cen.NQ)),
-                       *(f"h{leg}" for leg in LEGS)])
-    ocp.path_constraints += _model_rows(m, feet) + _foot_rows(feet, friction, mu, noslip_rows)
+                       *(f"h{leg}" for leg in LEGS),
+                       *(f"s{leg}_{ax}" for leg in LEGS for ax in "xy")][:NW + n_s])
+    ocp.path_constraints += _model_rows(m, feet) + _foot_rows(feet, friction, mu, noslip_rows,
+                                                             clearance)
     ocp.path_constraints.append(_grid_rows(m))
     if sched is None:
         for i, leg in enumerate(LEGS):
