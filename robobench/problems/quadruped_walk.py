@@ -255,7 +255,7 @@ def _foot_rows(feet: _Feet, friction: str, mu: float, noslip_rows: int = 1,
     return rows
 
 
-def _grid_rows(m: cen.CentroidalModel) -> PathConstraint:
+def _grid_rows(m: cen.CentroidalModel, ratios: bool = False) -> list[PathConstraint]:
     """Between the collocation points: at every grid point t_k (where q = a_k, q' = b_k are
     plain variables), every foot above the ground and within the clearance law,
     h >= 0, K_CLEAR h -+ v_x, v_y >= 0 (5 rows per foot).
@@ -264,7 +264,23 @@ def _grid_rows(m: cen.CentroidalModel) -> PathConstraint:
     hopped 2-3 mm at one collocation point and dipped 1 mm below the ground between points,
     moving forward between the points where nothing is imposed. With v = 0 at both ends of an
     interval and |v| <= K_CLEAR h at its collocation points, a foot advances at most about
-    K_CLEAR h_c (T / N)^2 per interval: travelling d needs a real lift."""
+    K_CLEAR h_c (T / N)^2 per interval: travelling d needs a real lift.
+
+    With ``ratios`` (clearance=ratio) the law is v_t = K_CLEAR h s_t here too, the ratios s_t
+    being 8 extra controls (the grid rows see the control of the interval's first point;
+    nothing else uses these entries, and the running cost's K_S term fixes the unused ones),
+    so that a foot on the ground at a grid point has v_t = 0 as equalities (rows h >= 0 and
+    2 equalities per foot)."""
+
+    def ratio_rows(z: Any, zd: Any, u: Any, w: Any, t: float) -> Any:
+        q, qd = z[:cen.NQ], zd[:cen.NQ]
+        p, v = m.feet(q), m.feet_vel(q, qd)
+        s = u[NU:NU + 8]
+        return ca.vertcat(*(v[j, i] - K_CLEAR * p[2, i] * s[2 * i + j]
+                            for i in range(4) for j in range(2)))
+
+    def heights(z: Any, zd: Any, u: Any, w: Any, t: float) -> Any:
+        return m.feet(z[:cen.NQ])[2, :].T
 
     def rows(z: Any, zd: Any, u: Any, w: Any, t: float) -> Any:
         q, qd = z[:cen.NQ], zd[:cen.NQ]
@@ -275,7 +291,12 @@ def _grid_rows(m: cen.CentroidalModel) -> PathConstraint:
             out += [p[2, i], hk - v[0, i], hk + v[0, i], hk - v[1, i], hk + v[1, i]]
         return ca.vertcat(*out)
 
-    return PathConstraint(rows, 0.0, INF, "feet at the grid points", where="grid")
+    if ratios:
+        return [PathConstraint(heights, 0.0, INF, "feet above the ground at the grid points",
+                               where="grid"),
+                PathConstraint(ratio_rows, 0.0, 0.0, "clearance at the grid points",
+                               where="grid")]
+    return [PathConstraint(rows, 0.0, INF, "feet at the grid points", where="grid")]
 
 
 def _cost(feet: _Feet, q_ref: np.ndarray, h_grid: float, ratios: bool = False
@@ -283,8 +304,9 @@ def _cost(feet: _Feet, q_ref: np.ndarray, h_grid: float, ratios: bool = False
     qj_ref = ca.DM(q_ref[6:])
 
     def running(z: Any, zd: Any, u: Any, t: float) -> Any:
-        return (K_F * ca.sumsqr(u[cen.NQ:cen.NU]) + K_V * ca.sumsqr(zd[6:cen.NQ])
-                + K_A * ca.sumsqr(u[:cen.NQ]) + K_Q * ca.sumsqr(z[6:cen.NQ] - qj_ref))
+        c = (K_F * ca.sumsqr(u[cen.NQ:cen.NU]) + K_V * ca.sumsqr(zd[6:cen.NQ])
+             + K_A * ca.sumsqr(u[:cen.NQ]) + K_Q * ca.sumsqr(z[6:cen.NQ] - qj_ref))
+        return c + K_S * ca.sumsqr(u[NU:NU + 8]) if ratios else c
 
     def touchdown(z: Any, zd: Any, u: Any, w: Any, t: float) -> Any:
         v = feet(w)[1]
@@ -335,9 +357,11 @@ def quadruped_walk(d: float = 0.3, T: float = 1.0, N: int = 20, periodic: int = 
     u_lb = np.concatenate([np.full(cen.NQ, -INF), np.tile([-INF, -INF, 0.0], 4),
                            np.full(3, -INF)])
     u_ub = np.concatenate([np.full(cen.NQ, INF), np.tile([INF, INF, F_MAX], 4), np.full(3, INF)])
-    u_guess = np.concatenate([np.zeros(cen.NQ), static_forces(m, z0[:cen.NQ]), np.zeros(3)])
     ratios = clearance == "ratio"
     n_s = 8 if ratios else 0
+    u_lb = np.concatenate([u_lb, -np.ones(n_s)])
+    u_ub = np.concatenate([u_ub, np.ones(n_s)])
+    u_guess = np.concatenate([np.zeros(cen.NQ), static_forces(m, z0[:cen.NQ]), np.zeros(3 + n_s)])
     w_lb = np.concatenate([np.full(_H, -INF), np.zeros(4), -np.ones(n_s)])
     w_ub = np.concatenate([np.full(_H + 4, INF), np.ones(n_s)])
     w_guess = np.concatenate([z0[:cen.NQ], np.zeros(cen.NQ + 4 + n_s)])
@@ -349,20 +373,20 @@ def quadruped_walk(d: float = 0.3, T: float = 1.0, N: int = 20, periodic: int = 
         return ca.vertcat(u[:cen.NQ], cen.GRAVITY * (ca.sum2(f) - ca.DM([0.0, 0.0, 1.0])),
                           cen.GRAVITY * u[TAU:TAU + 3])
 
-    ocp = OCP(nq=cen.NZ, nu=NU, T=T, dynamics=dynamics, running_cost=running,
+    ocp = OCP(nq=cen.NZ, nu=NU + n_s, T=T, dynamics=dynamics, running_cost=running,
               point_cost=touchdown, q_lb=lo, q_ub=hi, state_bounds_at="grid", u_lb=u_lb,
               u_ub=u_ub, q_guess=z0, u_guess=u_guess, nw=NW_RATIO if ratios else NW, w_lb=w_lb,
               w_ub=w_ub, w_guess=w_guess,
               q_names=[*(f"q{j}" for j in range(cen.NQ)), "cx", "cy", "cz", "kx", "ky", "kz"],
               u_names=[*(f"a{j}" for j in range(cen.NQ)),
                        *(f"f{leg}_{ax}" for leg in LEGS for ax in "xyz"), "tau_x", "tau_y",
-                       "tau_z"],
+                       "tau_z", *(f"sg{leg}_{ax}" for leg in LEGS for ax in "xy")][:NU + n_s],
               w_names=[*(f"qp{j}" for j in range(cen.NQ)), *(f"vp{j}" for j in range(cen.NQ)),
                        *(f"h{leg}" for leg in LEGS),
                        *(f"s{leg}_{ax}" for leg in LEGS for ax in "xy")][:NW + n_s])
     ocp.path_constraints += _model_rows(m, feet) + _foot_rows(feet, friction, mu, noslip_rows,
                                                              clearance)
-    ocp.path_constraints.append(_grid_rows(m))
+    ocp.path_constraints += _grid_rows(m, ratios)
     if sched is None:
         for i, leg in enumerate(LEGS):
             ocp.complementarity.append(Complementarity(
