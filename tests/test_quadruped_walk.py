@@ -38,21 +38,23 @@ def test_noslip_rows_0_drops_exactly_the_products() -> None:
     assert sum((ga - gb).values()) == 32 and not gb - ga
 
 
-def test_clearance_ratio_sizes_and_start() -> None:
-    """clearance=ratio: 8 speed ratios in [-1, 1] per collocation point (and 8 per control, for
-    the grid points), 2 equalities per foot and point instead of 4 inequalities (at the grid
-    points: h >= 0 and 2 equalities instead of 5 inequalities); the standing start satisfies them (s = 0): it
-    violates the same rows as with clearance=ineq."""
+def test_ratios_sizes_and_start() -> None:
+    """ratios=1: 8 speed ratios in [-1, 1] per collocation point, and 16 ratio controls per
+    point (speed at the grid points, force); per foot and point 2 + 2 equalities instead of
+    4 + 4 inequalities (clearance, friction), at the grid points h >= 0 and 2 equalities
+    instead of 5 inequalities; the standing start (ratios 0) violates the same rows as with
+    ratios=0."""
     import casadi as ca
 
     a = problem_definition("quadruped-walk:N=2")
-    b = problem_definition("quadruped-walk:N=2,clearance=ratio")
+    b = problem_definition("quadruped-walk:N=2,ratios=1")
     P, G = 2 * 2, 2 + 1  # collocation points, grid points
-    assert b.x.numel() - a.x.numel() == 8 * P + 8 * P  # ratios as point variables and controls
-    assert a.g.numel() - b.g.numel() == 2 * 4 * P + 2 * 4 * G
-    assert int(np.sum(b.lbg == b.ubg)) - int(np.sum(a.lbg == a.ubg)) == 2 * 4 * P + 2 * 4 * G
+    assert b.x.numel() - a.x.numel() == 8 * P + 16 * P
+    assert a.g.numel() - b.g.numel() == 2 * 2 * 4 * P + 2 * 4 * G
+    assert int(np.sum(b.lbg == b.ubg)) - int(np.sum(a.lbg == a.ubg)) == (
+        2 * 2 * 4 * P + 2 * 4 * G)
     s_box = (b.lbx == -1.0) & (b.ubx == 1.0)
-    assert s_box.sum() == 16 * P
+    assert s_box.sum() == 24 * P
 
     def violated(d):  # the start is infeasible only in the task rows (standing at d)
         g0 = np.asarray(ca.Function("g", [d.x], [d.g])(d.x0)).ravel()

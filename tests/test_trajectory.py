@@ -94,7 +94,7 @@ def test_initial_guess_is_the_robot_held_at_its_start() -> None:
     "arm-two-walls:N=2,friction=noslip", "arm-pick-place:N=2,friction=noslip",
     "arm-pick-place:N=2,poly=lagrange",
     "quadruped-walk:N=2", "quadruped-walk:N=2,friction=cone,periodic=1",
-    "quadruped-walk:N=2,clearance=ratio,noslip_rows=0",
+    "quadruped-walk:N=2,ratios=1,noslip_rows=0",
 ])
 def test_finite_differences(pid: str) -> None:
     nlp = build_problem(pid)

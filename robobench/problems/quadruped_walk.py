@@ -103,10 +103,10 @@ PARAMS = {
     "friction": ParamSpec(str, "noslip", "tangential contact: noslip (f_n v_t = 0) or cone "
                           "(linearised Coulomb pyramid)", choices=("noslip", "cone")),
     "mu": ParamSpec(float, 0.7, "friction coefficient of friction=cone", low=0.05, high=2.0),
-    "clearance": ParamSpec(str, "ineq", "clearance law at the collocation points: ineq "
-                           "(-K h <= v_t <= K h, 4 rows per foot) or ratio (v_t = K h s_t with "
-                           "s_t in [-1, 1], 2 equalities and 2 more point variables per foot: "
-                           "_foot_rows)", choices=("ineq", "ratio")),
+    "ratios": ParamSpec(int, 0, "1: the two-sided laws |v_t| <= K h (clearance, at the points "
+                        "and the grid points) and |f_t| <= mu f_n (friction) as v_t = K h s, "
+                        "f_t = mu f_n r with s, r in [-1, 1] (equalities, more variables: "
+                        "_foot_rows); 0: as inequalities", choices=(0, 1)),
     "noslip_rows": ParamSpec(int, 1, "friction=noslip: 1 imposes f_n v_t = 0 (2 rows per foot "
                              "and point); 0 leaves them out (implied by the clearance law and "
                              "the pair: _foot_rows)", choices=(0, 1)),
@@ -141,17 +141,20 @@ def static_forces(m: cen.CentroidalModel, q: np.ndarray) -> np.ndarray:
 
 
 #: layout of the point variables w: the point's configuration q_p (18) and velocity v_p (18),
-#: copies of the state's (linear rows), the foot heights h (4) and, with clearance=ratio, the
+#: copies of the state's (linear rows), the foot heights h (4) and, with ratios=1, the
 #: speed ratios s (8: s_x, s_y per foot, from _S); of the controls: q'' (18),
-#: forces f_i = u[18+3i:21+3i], the moment tau (3) of the forces about the CoM
+#: forces f_i = u[18+3i:21+3i], the moment tau (3) of the forces about the CoM and, with
+#: ratios=1, the grid points' speed ratios (8, from NU) and the force ratios r (8, from _R)
 NW = 2 * cen.NQ + 4
 NW_RATIO = NW + 8
 NU = cen.NU + 3
 TAU = cen.NU
 _H = 2 * cen.NQ
 _S = _H + 4
-#: weight of the speed ratios' regularisation (clearance=ratio): s is free at a foot on the
-#: ground (v_t = 0 whatever s), and a small cost keeps the reduced Hessian regular there
+_R = NU + 8
+#: weight of the ratios' regularisation (ratios=1): s is free at a foot on the ground (v_t = 0
+#: whatever s), r at a foot in the air (f_t = 0 whatever r), and a small cost keeps the reduced
+#: Hessian regular there
 K_S = 1e-4
 
 
@@ -208,7 +211,7 @@ def _model_rows(m: cen.CentroidalModel, feet: _Feet) -> list[PathConstraint]:
 
 
 def _foot_rows(feet: _Feet, friction: str, mu: float, noslip_rows: int = 1,
-               clearance: str = "ineq") -> list[PathConstraint]:
+               ratios: bool = False) -> list[PathConstraint]:
     """Clearance law and friction rows per foot (module docstring), at the collocation points.
 
     The no-slip products f_n v_t = 0 (``noslip_rows=1``) add nothing to the feasible set: a
@@ -218,12 +221,13 @@ def _foot_rows(feet: _Feet, friction: str, mu: float, noslip_rows: int = 1,
     indefinite curvature lam (df_n dv_t) into the Lagrangian; ``noslip_rows=0`` leaves them
     out (the friction bound |f_t| <= f_n stays).
 
-    ``clearance=ratio`` writes the clearance law as v_t = K_CLEAR h s_t with s_t in [-1, 1]
+    ``ratios=1`` writes the clearance law as v_t = K_CLEAR h s_t with s_t in [-1, 1]
     (point variables): the same set, but a foot on the ground (h = 0, prescribed or chosen)
     gets v_t = 0 as two equalities with independent gradients (dv_t - K s_t dh), where the
     four inequalities K h -+ v_t >= 0 pinch v_t to 0 with no interior (an interior-point
     method's worst case) and are, with the h bound, five active rows in a 3-dimensional
-    span."""
+    span. Likewise the friction pyramid as f_t = bound f_n r_t, r_t in [-1, 1] (controls):
+    at a foot in the air (f_n = 0) |f_t| <= bound f_n pinches f_t to 0 the same way."""
     rows: list[PathConstraint] = []
     bound = MU_NOSLIP if friction == "noslip" else mu
     for i, leg in enumerate(LEGS):
@@ -240,13 +244,19 @@ def _foot_rows(feet: _Feet, friction: str, mu: float, noslip_rows: int = 1,
             return ca.vertcat(bound * f[2] - f[0], bound * f[2] + f[0], bound * f[2] - f[1],
                               bound * f[2] + f[1])
 
-        if clearance == "ratio":
+        def cone_ratio(z: Any, zd: Any, u: Any, w: Any, t: float, i: int = i) -> Any:
+            f, r = _f(u, i), u[_R + 2 * i:_R + 2 * i + 2]
+            return ca.vertcat(f[0] - bound * f[2] * r[0], f[1] - bound * f[2] * r[1])
+
+        if ratios:
             rows.append(PathConstraint(ratio, 0.0, 0.0, f"clearance {leg}",
+                                       where="collocation"))
+            rows.append(PathConstraint(cone_ratio, 0.0, 0.0, f"friction {leg}",
                                        where="collocation"))
         else:
             rows.append(PathConstraint(clear, 0.0, INF, f"clearance {leg}",
                                        where="collocation"))
-        rows.append(PathConstraint(cone, 0.0, INF, f"friction {leg}", where="collocation"))
+            rows.append(PathConstraint(cone, 0.0, INF, f"friction {leg}", where="collocation"))
         if friction == "noslip" and noslip_rows:
             def noslip(z: Any, zd: Any, u: Any, w: Any, t: float, i: int = i) -> Any:
                 return _f(u, i)[2] * feet(w)[1][:2, i]
@@ -266,7 +276,7 @@ def _grid_rows(m: cen.CentroidalModel, ratios: bool = False) -> list[PathConstra
     interval and |v| <= K_CLEAR h at its collocation points, a foot advances at most about
     K_CLEAR h_c (T / N)^2 per interval: travelling d needs a real lift.
 
-    With ``ratios`` (clearance=ratio) the law is v_t = K_CLEAR h s_t here too, the ratios s_t
+    With ``ratios`` (ratios=1) the law is v_t = K_CLEAR h s_t here too, the ratios s_t
     being 8 extra controls (the grid rows see the control of the interval's first point;
     nothing else uses these entries, and the running cost's K_S term fixes the unused ones),
     so that a foot on the ground at a grid point has v_t = 0 as equalities (rows h >= 0 and
@@ -306,7 +316,7 @@ def _cost(feet: _Feet, q_ref: np.ndarray, h_grid: float, ratios: bool = False
     def running(z: Any, zd: Any, u: Any, t: float) -> Any:
         c = (K_F * ca.sumsqr(u[cen.NQ:cen.NU]) + K_V * ca.sumsqr(zd[6:cen.NQ])
              + K_A * ca.sumsqr(u[:cen.NQ]) + K_Q * ca.sumsqr(z[6:cen.NQ] - qj_ref))
-        return c + K_S * ca.sumsqr(u[NU:NU + 8]) if ratios else c
+        return c + K_S * ca.sumsqr(u[NU:NU + 16]) if ratios else c
 
     def touchdown(z: Any, zd: Any, u: Any, w: Any, t: float) -> Any:
         v = feet(w)[1]
@@ -346,7 +356,7 @@ def _ends(ocp: OCP, z0: np.ndarray, d: float, periodic: int) -> None:
 
 @register_problem("quadruped-walk", "traj", params=PARAMS, tags=("locomotion", "contact"))
 def quadruped_walk(d: float = 0.3, T: float = 1.0, N: int = 20, periodic: int = 0,
-                   friction: str = "noslip", mu: float = 0.7, clearance: str = "ineq",
+                   friction: str = "noslip", mu: float = 0.7, ratios: int = 0,
                    noslip_rows: int = 1, contacts: str = "") -> ProblemDef:
     """HyQ walks d metres in T seconds, contacts chosen by the solver (complementarity)."""
     m = cen.model()
@@ -357,36 +367,37 @@ def quadruped_walk(d: float = 0.3, T: float = 1.0, N: int = 20, periodic: int = 
     u_lb = np.concatenate([np.full(cen.NQ, -INF), np.tile([-INF, -INF, 0.0], 4),
                            np.full(3, -INF)])
     u_ub = np.concatenate([np.full(cen.NQ, INF), np.tile([INF, INF, F_MAX], 4), np.full(3, INF)])
-    ratios = clearance == "ratio"
-    n_s = 8 if ratios else 0
-    u_lb = np.concatenate([u_lb, -np.ones(n_s)])
-    u_ub = np.concatenate([u_ub, np.ones(n_s)])
-    u_guess = np.concatenate([np.zeros(cen.NQ), static_forces(m, z0[:cen.NQ]), np.zeros(3 + n_s)])
+    n_s = 8 if ratios else 0  # per foot (x, y) at the points; as many controls twice
+    u_lb = np.concatenate([u_lb, -np.ones(2 * n_s)])
+    u_ub = np.concatenate([u_ub, np.ones(2 * n_s)])
+    u_guess = np.concatenate([np.zeros(cen.NQ), static_forces(m, z0[:cen.NQ]),
+                              np.zeros(3 + 2 * n_s)])
     w_lb = np.concatenate([np.full(_H, -INF), np.zeros(4), -np.ones(n_s)])
     w_ub = np.concatenate([np.full(_H + 4, INF), np.ones(n_s)])
     w_guess = np.concatenate([z0[:cen.NQ], np.zeros(cen.NQ + 4 + n_s)])
     feet = _Feet(m)
-    running, touchdown = _cost(feet, np.asarray(r.q_ref), T / N, ratios)
+    running, touchdown = _cost(feet, np.asarray(r.q_ref), T / N, bool(ratios))
 
     def dynamics(z: Any, zd: Any, u: Any) -> Any:  # linear: q'' = a, c'' = g (sum f - e_z),
         f = ca.reshape(u[cen.NQ:cen.NU], 3, 4)     # k'' = g tau
         return ca.vertcat(u[:cen.NQ], cen.GRAVITY * (ca.sum2(f) - ca.DM([0.0, 0.0, 1.0])),
                           cen.GRAVITY * u[TAU:TAU + 3])
 
-    ocp = OCP(nq=cen.NZ, nu=NU + n_s, T=T, dynamics=dynamics, running_cost=running,
+    ocp = OCP(nq=cen.NZ, nu=NU + 2 * n_s, T=T, dynamics=dynamics, running_cost=running,
               point_cost=touchdown, q_lb=lo, q_ub=hi, state_bounds_at="grid", u_lb=u_lb,
               u_ub=u_ub, q_guess=z0, u_guess=u_guess, nw=NW_RATIO if ratios else NW, w_lb=w_lb,
               w_ub=w_ub, w_guess=w_guess,
               q_names=[*(f"q{j}" for j in range(cen.NQ)), "cx", "cy", "cz", "kx", "ky", "kz"],
               u_names=[*(f"a{j}" for j in range(cen.NQ)),
                        *(f"f{leg}_{ax}" for leg in LEGS for ax in "xyz"), "tau_x", "tau_y",
-                       "tau_z", *(f"sg{leg}_{ax}" for leg in LEGS for ax in "xy")][:NU + n_s],
+                       "tau_z", *(f"sg{leg}_{ax}" for leg in LEGS for ax in "xy"),
+                       *(f"r{leg}_{ax}" for leg in LEGS for ax in "xy")][:NU + 2 * n_s],
               w_names=[*(f"qp{j}" for j in range(cen.NQ)), *(f"vp{j}" for j in range(cen.NQ)),
                        *(f"h{leg}" for leg in LEGS),
                        *(f"s{leg}_{ax}" for leg in LEGS for ax in "xy")][:NW + n_s])
     ocp.path_constraints += _model_rows(m, feet) + _foot_rows(feet, friction, mu, noslip_rows,
-                                                             clearance)
-    ocp.path_constraints += _grid_rows(m, ratios)
+                                                             bool(ratios))
+    ocp.path_constraints += _grid_rows(m, bool(ratios))
     if sched is None:
         for i, leg in enumerate(LEGS):
             ocp.complementarity.append(Complementarity(
