@@ -22,6 +22,25 @@ def test_registry_tags_and_default_size() -> None:
         problem_definition("quadruped-walk:N=2,contacts=1111.0000")
 
 
+def test_no_grid_rows_at_the_fixed_ends(monkeypatch) -> None:
+    """A non-periodic walk has no grid-point foot rows at t = 0 and T, where its state is
+    fixed (the rows would be constant, or dependent on the terminal rows): 5 rows per foot at
+    each end fewer than with rows at every grid point; a periodic one has them everywhere."""
+    from robobench.problems import quadruped_walk as Q
+
+    def count(pid: str) -> int:
+        return int(problem_definition(pid).g.numel())
+
+    a, a_per = count("quadruped-walk:N=2"), count("quadruped-walk:N=2,periodic=1")
+    a_rat = count("quadruped-walk:N=2,ratios=1")
+    real = Q._grid_rows
+    monkeypatch.setattr(Q, "_grid_rows", lambda m, ratios=False, ends=(): real(m, ratios))
+    # (another d: the registry caches definitions by id)
+    assert count("quadruped-walk:N=2,d=0.31") - a == 2 * 4 * 5
+    assert count("quadruped-walk:N=2,d=0.31,ratios=1") - a_rat == 2 * 4 * 3
+    assert count("quadruped-walk:N=2,d=0.31,periodic=1") == a_per
+
+
 def test_noslip_rows_0_drops_exactly_the_products() -> None:
     """noslip_rows=0 leaves out the 2 rows per foot and collocation point f_n v_t = 0 and
     nothing else (the rows compared as values at a random point)."""
@@ -48,7 +67,7 @@ def test_ratios_sizes_and_start() -> None:
 
     a = problem_definition("quadruped-walk:N=2")
     b = problem_definition("quadruped-walk:N=2,ratios=1")
-    P, G = 2 * 2, 2 + 1  # collocation points, grid points
+    P, G = 2 * 2, 2 + 1 - 2  # collocation points, grid points with rows (not t = 0, T)
     assert b.x.numel() - a.x.numel() == 8 * P + 16 * P
     assert a.g.numel() - b.g.numel() == 2 * 2 * 4 * P + 2 * 4 * G
     assert int(np.sum(b.lbg == b.ubg)) - int(np.sum(a.lbg == a.ubg)) == (

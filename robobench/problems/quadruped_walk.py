@@ -265,7 +265,8 @@ def _foot_rows(feet: _Feet, friction: str, mu: float, noslip_rows: int = 1,
     return rows
 
 
-def _grid_rows(m: cen.CentroidalModel, ratios: bool = False) -> list[PathConstraint]:
+def _grid_rows(m: cen.CentroidalModel, ratios: bool = False, ends: tuple[float, ...] = ()
+               ) -> list[PathConstraint]:
     """Between the collocation points: at every grid point t_k (where q = a_k, q' = b_k are
     plain variables), every foot above the ground and within the clearance law,
     h >= 0, K_CLEAR h -+ v_x, v_y >= 0 (5 rows per foot).
@@ -280,9 +281,21 @@ def _grid_rows(m: cen.CentroidalModel, ratios: bool = False) -> list[PathConstra
     being 8 extra controls (the grid rows see the control of the interval's first point;
     nothing else uses these entries, and the running cost's K_S term fixes the unused ones),
     so that a foot on the ground at a grid point has v_t = 0 as equalities (rows h >= 0 and
-    2 equalities per foot)."""
+    2 equalities per foot).
+
+    No rows at the grid points in ``ends`` (t = 0 and T of a non-periodic walk, where the
+    state is fixed: standing, v = 0). There they hold identically, and they are not free
+    rows: constant at t = 0 (fixed variables) and, at T, functions of q(T), q'(T) alone, which
+    the terminal rows fix: linearly dependent equality rows (ratios) or active inequalities
+    (the default). Ipopt then regularised the Hessian by up to 1e14 and drove its dual
+    infeasibility to 1e6 even with a prescribed schedule (N = 10)."""
+
+    def at_end(t: float) -> bool:
+        return any(abs(float(t) - e) < 1e-12 for e in ends)
 
     def ratio_rows(z: Any, zd: Any, u: Any, w: Any, t: float) -> Any:
+        if at_end(t):
+            return ca.SX(0, 1)
         q, qd = z[:cen.NQ], zd[:cen.NQ]
         p, v = m.feet(q), m.feet_vel(q, qd)
         s = u[NU:NU + 8]
@@ -290,9 +303,11 @@ def _grid_rows(m: cen.CentroidalModel, ratios: bool = False) -> list[PathConstra
                             for i in range(4) for j in range(2)))
 
     def heights(z: Any, zd: Any, u: Any, w: Any, t: float) -> Any:
-        return m.feet(z[:cen.NQ])[2, :].T
+        return ca.SX(0, 1) if at_end(t) else m.feet(z[:cen.NQ])[2, :].T
 
     def rows(z: Any, zd: Any, u: Any, w: Any, t: float) -> Any:
+        if at_end(t):
+            return ca.SX(0, 1)
         q, qd = z[:cen.NQ], zd[:cen.NQ]
         p, v = m.feet(q), m.feet_vel(q, qd)
         out = []
@@ -397,7 +412,7 @@ def quadruped_walk(d: float = 0.3, T: float = 1.0, N: int = 20, periodic: int = 
                        *(f"s{leg}_{ax}" for leg in LEGS for ax in "xy")][:NW + n_s])
     ocp.path_constraints += _model_rows(m, feet) + _foot_rows(feet, friction, mu, noslip_rows,
                                                              bool(ratios))
-    ocp.path_constraints += _grid_rows(m, bool(ratios))
+    ocp.path_constraints += _grid_rows(m, bool(ratios), () if periodic else (0.0, T))
     if sched is None:
         for i, leg in enumerate(LEGS):
             ocp.complementarity.append(Complementarity(
