@@ -135,13 +135,15 @@ class NewtonInner(InnerSolver):
             Bf = B if isinstance(B, np.ndarray) else B.toarray()
         else:
             Bf = B[np.ix_(idx, idx)] if isinstance(B, np.ndarray) else B[idx][:, idx].toarray()
-        diag = np.diag(Bf).copy()
+        diag = None
         for delta in self._deltas():
             self.factorizations += 1
             # dpotrf copies its input (overwrite_a=0): the shift goes on the diagonal of a
             # copy, and B (cached by the model) is left as it was
-            Bd = Bf.copy() if delta else Bf
+            Bd = Bf
             if delta:
+                diag = np.diag(Bf).copy() if diag is None else diag
+                Bd = Bf.copy()
                 np.fill_diagonal(Bd, diag + delta)
             L, info = dpotrf(Bd, lower=1, clean=0)
             if info == 0:

@@ -236,7 +236,7 @@ class ALModel:
             H = H.reshape(self.n, self.n)
             if self.m:
                 act = self.active_rows(p)
-                if self._gn is not None and self._gn.cheaper_than_dense(self.m):
+                if self._gn is not None:
                     self._gn.add_to(H, p.jv, act, self.mu)
                 elif act.all():
                     H += self.mu * (p.J.T @ p.J)

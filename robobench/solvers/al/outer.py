@@ -39,14 +39,18 @@ NEWTON_MU0_COMP = 10.0
 FINAL_INNER_STALL = 3
 
 
-def _accelerator(nlp: NLP, model: ALModel, opts: dict[str, Any]) -> KKTNewton | None:
-    """The KKT Newton acceleration of this run, or None (option ``kkt_newton``)."""
+def accelerates(nlp: NLP, opts: dict[str, Any]) -> bool:
+    """Whether a run with these options uses the KKT Newton acceleration (``kkt_newton``):
+    ``auto`` is on with the newton inner solver on problems without complementarity pairs."""
     mode = opts["kkt_newton"]
-    if mode == "off" or not model.m:
-        return None
-    if mode == "auto" and (opts["inner"] != "newton" or nlp.meta.n_comp):
-        return None
-    return KKTNewton(model)
+    if mode == "off" or not nlp.m:
+        return False
+    return mode == "on" or (opts["inner"] == "newton" and not nlp.meta.n_comp)
+
+
+def _accelerator(nlp: NLP, model: ALModel, opts: dict[str, Any]) -> KKTNewton | None:
+    """The KKT Newton acceleration of this run, or None."""
+    return KKTNewton(model) if accelerates(nlp, opts) else None
 
 
 

@@ -42,7 +42,7 @@ from robobench.solvers.al import complementarity as comp
 from robobench.solvers.al import structure
 from robobench.solvers.al.inner import INNER_SOLVERS, preload
 from robobench.solvers.al.model import ALModel
-from robobench.solvers.al.outer import outer_loop
+from robobench.solvers.al.outer import accelerates, outer_loop
 from robobench.solvers.al.penalty import PENALTY_RULES
 from robobench.solvers.al.warm import WARM_MODES
 from robobench.solvers.base import OptionSpec, Result, Solver, Status, Tracer
@@ -127,7 +127,8 @@ class ALSolver(Solver):
         """The pattern-only set-up of ``nlp`` (structure.py: index maps, the augmented
         systems' symbolic factorizations), kept for every later solve on it or a copy."""
         opts = self.check_options(options or {})
-        structure.prepared(nlp, newton_inner=opts["inner"] == "newton")
+        structure.prepared(nlp, newton_inner=opts["inner"] == "newton",
+                           kkt=accelerates(nlp, opts))
 
     def _solve(self, nlp: NLP, x0: np.ndarray, lam_g0: np.ndarray | None,
                lam_x0: np.ndarray | None, opts: dict[str, Any]) -> Result:

@@ -41,7 +41,7 @@ def _key(nlp: NLP, dense: bool) -> tuple[int, int, int, int, bool]:
     return (id(nlp.jac_rows), id(nlp.jac_cols), id(nlp.hess_rows), id(nlp.hess_cols), dense)
 
 
-def prepared(nlp: NLP, newton_inner: bool) -> ALStructure:
+def prepared(nlp: NLP, newton_inner: bool, kkt: bool) -> ALStructure:
     """Build (or find) the structure of ``nlp`` and everything its solves will use, and keep
     it for :func:`cached`. Copies of an NLP (``NLP.copy``, ``disturb``) share its pattern
     arrays and so its structure."""
@@ -52,7 +52,7 @@ def prepared(nlp: NLP, newton_inner: bool) -> ALStructure:
         _CACHE[_key(nlp, dense)] = got
         while len(_CACHE) > CACHE_SIZE:
             _CACHE.popitem(last=False)
-    got.prepare(newton_inner)
+    got.prepare(newton_inner, kkt)
     return got
 
 
@@ -80,7 +80,7 @@ class ALStructure:
             # flat positions: one 1-D scatter per evaluation instead of 2-D fancy indexing
             self.jflat = jr * n + jc
             self.hflat = np.concatenate([hr * n + hc, (hc * n + hr)[off]])
-            self.gn = RowPairs(jr, jc, n) if nlp.m else None
+            self.gn = RowPairs.if_cheaper(jr, jc, n, nlp.m)
         else:
             self.jpat = Pattern(jr, jc, (nlp.m, n))
             # full symmetric Hessian from the lower triangle: values v -> concat(v, v[off])
@@ -96,6 +96,8 @@ class ALStructure:
 
     def augmented(self, role: str) -> AugmentedSystem:
         """The augmented system of ``role`` (ROLES), built and analysed on first use."""
+        if role not in ROLES:
+            raise ValueError(f"unknown augmented-system role {role!r} (one of {ROLES})")
         aug = self._systems.get(role)
         if aug is None:
             aug = AugmentedSystem(self.n, self.m, self.hess_rows, self.hess_cols,
@@ -104,12 +106,14 @@ class ALStructure:
             self._systems[role] = aug
         return aug
 
-    def prepare(self, newton_inner: bool) -> None:
-        """Build now what the solves will ask for: the acceleration's system whenever there
-        are constraints, the inner solver's on sparse models with the newton inner solver."""
+    def prepare(self, newton_inner: bool, kkt: bool) -> None:
+        """Build now what the solves will ask for: the acceleration's system when the run
+        uses it (``outer.accelerates``), the inner solver's on sparse models with the newton
+        inner solver."""
         if not self.m:
             return
-        self.augmented("kkt")
+        if kkt:
+            self.augmented("kkt")
         if newton_inner and not self.dense:
             self.augmented("inner")
 
@@ -133,7 +137,14 @@ class Pattern:
 class RowPairs:
     """``J_A' J_A`` of a sparse-patterned Jacobian into a dense matrix, from the products of
     the nonzeros that share a row: ``sum_i nnz_i^2`` multiplications instead of the dense
-    product's ``m n^2`` (cart-pole N = 10: 2 500 against 10^6)."""
+    product's ``m n^2`` (cart-pole N = 10: 2 500 against 10^6). Built only where that is at
+    least 8x fewer (``if_cheaper``): a dense Jacobian would give ``m n^2`` pairs."""
+
+    @classmethod
+    def if_cheaper(cls, jr: np.ndarray, jc: np.ndarray, n: int, m: int) -> RowPairs | None:
+        counts = np.bincount(jr, minlength=m)
+        size = int(counts @ counts)
+        return cls(jr, jc, n) if m and size * 8 < m * n * n else None
 
     def __init__(self, jr: np.ndarray, jc: np.ndarray, n: int):
         order = np.argsort(jr, kind="stable")
@@ -150,9 +161,6 @@ class RowPairs:
         flat = jc[self.a] * n + jc[self.b]
         self.pos, self.inv = np.unique(flat, return_inverse=True)
         self.n = n
-
-    def cheaper_than_dense(self, m: int) -> bool:
-        return self.size * 8 < m * self.n * self.n
 
     def add_to(self, H: np.ndarray, jv: np.ndarray, active: np.ndarray, mu: float) -> None:
         """``H += mu J_A'J_A`` in place (H dense n x n, C-contiguous)."""
