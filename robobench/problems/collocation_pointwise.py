@@ -19,6 +19,7 @@ from robobench.problems.collocation_layout import (
     NODES,
     Layout,
     add_point_terms,
+    allocate,
     as_column,
     basis_matrix,
     e_row,
@@ -83,27 +84,9 @@ def transcribe_pointwise(ocp: OCP, N: int, poly: str = "standard", *, at_grid: b
     Bdm = ca.DM(B)
 
     # ---- variables, interval by interval: params (4 x nq), u (2 x nu), w at its points
-    state_idx = np.zeros((N, 4, nq), dtype=np.int64)
-    u_idx = np.zeros((N, 2, nu), dtype=np.int64)
-    pts: list[tuple[int, float, str, int]] = []  # (k, tau, kind, half)
-    w_idx: list[np.ndarray] = []
-    n = 0
-    for k in range(N):
-        state_idx[k] = np.arange(n, n + 4 * nq).reshape(4, nq)
-        n += 4 * nq
-        u_idx[k] = np.arange(n, n + 2 * nu).reshape(2, nu)
-        n += 2 * nu
-        local = ([(k, 0.0, "grid", 0)] if at_grid else []) + [
-            (k, COLLOCATION_S[0] * h, "collocation", 0),
-            (k, COLLOCATION_S[1] * h, "collocation", 1)]
-        for pt in local:
-            pts.append(pt)
-            w_idx.append(np.arange(n, n + nw))
-            n += nw
-    if at_grid:
-        pts.append((N - 1, h, "grid", 1))
-        w_idx.append(np.arange(n, n + nw))
-        n += nw
+    # (the layout both constructions share: collocation_layout.allocate)
+    al = allocate(N, nq, nu, nw, h, at_grid)
+    n, state_idx, u_idx, pts, w_idx = al.n, al.state_idx, al.u_idx, al.pts, al.w_idx
     x = ca.SX.sym("x", n)
     lbx, ubx = np.full(n, -INF), np.full(n, INF)
     x0 = np.zeros(n)
