@@ -228,9 +228,10 @@ class Store:
 
         A fragment written before a column of ADDED_COLUMNS existed reads with nulls there."""
         try:
-            have = set(pq.read_schema(path).names)
+            pf = pq.ParquetFile(path)  # one open: the footer gives the columns, then the read
+            have = set(pf.schema_arrow.names)
             lacking = [n for n in schema.names if n not in have and n in ADDED_COLUMNS]
-            table = pq.read_table(path, columns=[n for n in schema.names if n not in lacking])
+            table = pf.read(columns=[n for n in schema.names if n not in lacking])
             for n in lacking:
                 table = table.append_column(schema.field(n), pa.nulls(table.num_rows,
                                                                       schema.field(n).type))
