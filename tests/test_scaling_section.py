@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pandas as pd
 
-from robobench.report.sections.scaling import _fit_slope, scaling_table
+from robobench.report.sections.scaling import _fit_slope, linear_solve_iterations, scaling_table
 
 
 def test_scaling_table_eval_floor_and_share() -> None:
@@ -34,3 +34,15 @@ def test_scaling_table_without_eval_time() -> None:
 def test_fit_slope_of_a_power_law() -> None:
     ns = np.array([10.0, 100.0, 1000.0])
     assert math.isclose(_fit_slope(ns, 3.0 * ns**1.5), 1.5)
+
+
+def test_al_iterations_count_its_kkt_newton_steps() -> None:
+    """Every linear solve is an iteration: the AL's inner iterations plus its KKT Newton
+    steps (from solver_specific); others keep their own count; no count is NaN."""
+    df = pd.DataFrame({
+        "inner_iterations": [10, 10, 0, 0],
+        "iterations": [3, 3, 7, 0],
+        "solver_specific": ['{"kkt_newton_steps": 4}', "not json", "", None]})
+    got = linear_solve_iterations(df)
+    assert got[:3].tolist() == [14.0, 10.0, 7.0]
+    assert np.isnan(got[3])

@@ -5,6 +5,7 @@ evaluations alone, store column eval_time, dotted) with its share of the solve. 
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -37,9 +38,34 @@ def _fit_slope(ns: np.ndarray, vals: np.ndarray) -> float:
     return float(np.polyfit(np.log(ns[ok]), np.log(vals[ok]), 1)[0])
 
 
+def _kkt_newton_steps(text: object) -> float:
+    """The AL's KKT Newton steps from a run's solver_specific JSON (0 where absent): each
+    solves the KKT augmented system but is not an inner iteration, so an iteration count
+    without them would understate the AL's linear solves."""
+    if not isinstance(text, str) or not text:
+        return 0.0
+    try:
+        value = json.loads(text).get("kkt_newton_steps", 0)
+    except (ValueError, AttributeError):
+        return 0.0
+    return float(value) if isinstance(value, (int, float)) else 0.0
+
+
+def linear_solve_iterations(df: pd.DataFrame) -> np.ndarray:
+    """Iterations as the scaling section counts them: a solver's own iterations, and for
+    solvers with inner iterations (the AL) its inner iterations plus its KKT Newton steps,
+    the steps that each cost one factorization of a linear system. NaN where zero."""
+    inner = pd.to_numeric(df["inner_iterations"], errors="coerce").fillna(0.0).to_numpy(float)
+    kkt = np.array([_kkt_newton_steps(t) for t in df.get("solver_specific",
+                                                         pd.Series("", index=df.index))])
+    iters = np.where(inner > 0, inner + kkt, df["iterations"].to_numpy(float))
+    return np.where(iters > 0, iters, np.nan)
+
+
 def scaling_table(df: pd.DataFrame) -> pd.DataFrame:
     """Per (problem without N, formulation, config) and N: run counts and the medians of wall
-    time, iterations (AL: inner iterations, the ones that cost a linear solve) and time per
+    time, iterations (AL: inner iterations and KKT Newton steps, the ones that cost a linear
+    solve; ``linear_solve_iterations``) and time per
     iteration over solved runs (over all runs where none is solved, flagged)."""
     rows = []
     for (base, form, cfg, n), g in df.groupby(["base", "formulation", "config", "N"]):
@@ -69,9 +95,7 @@ def section_scaling(ctx: ReportContext) -> str | None:
     if df.empty:
         return None
     df["base"] = [without_param(p, "N") for p in df["problem"]]
-    inner = pd.to_numeric(df["inner_iterations"], errors="coerce").fillna(0.0)
-    df["iters"] = np.where(inner > 0, inner, df["iterations"]).astype(float)
-    df.loc[df["iters"] <= 0, "iters"] = np.nan
+    df["iters"] = linear_solve_iterations(df)
     counts = df.groupby(["base", "formulation", "config"])["N"].nunique()
     keep = counts[counts >= 2].index
     df = df.set_index(["base", "formulation", "config"]).loc[keep].reset_index()
@@ -145,8 +169,9 @@ def section_scaling(ctx: ReportContext) -> str | None:
     more = f" (and {len(slopes) - 8} more in the table)" if len(slopes) > 8 else ""
     cap = (f"Cost against the number of collocation intervals N (log-log), one line per "
            f"solver config (colour) and problem (marker, line style): median wall time, "
-           f"median iterations (for the augmented Lagrangian its inner iterations, each of "
-           f"which solves a linear system) and median time per iteration over solved runs; "
+           f"median iterations (for the augmented Lagrangian its inner iterations and KKT "
+           f"Newton steps, each of which solves a linear system) and median time per "
+           f"iteration over solved runs; "
            f"hollow markers: no run solved at that N (median over all its runs). Dotted: "
            f"the same solver's time in derivative evaluations alone (store column "
            f"eval_time; absent where a solver does not report it), the floor under its "
