@@ -369,3 +369,25 @@ def test_unavailable_backends_say_why(monkeypatch: pytest.MonkeyPatch) -> None:
     ok, why = Missing.available()
     assert not ok and "no-such-plugin" in why and "\n" not in why
     assert Missing().solve(nlp, nlp.x0).status == Status.ERROR
+
+
+def test_ipopt_stops_at_the_wall_clock_even_when_cpu_time_lags(monkeypatch: pytest.MonkeyPatch
+                                                                ) -> None:
+    """An objective that sleeps spends wall-clock time but no CPU time (a loaded machine, as
+    Ipopt 3.11's max_cpu_time sees it): the adapter still stops at max_time, with the
+    iterate, as a time limit, so the harness need not kill it with nothing stored."""
+    import time
+
+    nlp = build_problem("rosenbrock-box")
+    f = nlp.f
+
+    def sleepy(x: np.ndarray) -> float:
+        time.sleep(0.02)
+        return f(x)
+
+    monkeypatch.setattr(nlp, "f", sleepy)
+    t0 = time.perf_counter()
+    _, res = _solve("ipopt", nlp, max_time=0.15)
+    assert res.status == Status.TIME_LIMIT, res.message
+    assert time.perf_counter() - t0 < 0.6
+    assert np.all(np.isfinite(res.x)) and res.iterations >= 1

@@ -16,6 +16,7 @@ status names, warm-start options), so both adapters treat Ipopt the same way.
 
 from __future__ import annotations
 
+import math
 import time
 from typing import Any, ClassVar
 
@@ -133,12 +134,18 @@ class _Callbacks:
 
     ``intermediate`` records a trace row per Ipopt iteration. Ipopt documents the values it
     passes: inf_pr is the unscaled constraint violation, inf_du the scaled dual infeasibility.
+    It also stops the solve (returns False: User_Requested_Stop, with the current iterate) once
+    the wall clock passes ``deadline``: Ipopt 3.11 (Debian's) has only ``max_cpu_time``, and on
+    a loaded machine CPU time lags the wall clock, so the harness killed such runs at their
+    wall-clock limit with no point stored.
     """
 
-    def __init__(self, nlp: NLP, tracer: Tracer):
+    def __init__(self, nlp: NLP, tracer: Tracer, deadline: float = math.inf):
         self.nlp = nlp
         self.tracer = tracer
         self.last_iter = 0
+        self.deadline = deadline
+        self.out_of_time = False
         self._struct_j = (nlp.jac_rows.astype(np.int64), nlp.jac_cols.astype(np.int64))
         self._struct_h = (nlp.hess_rows.astype(np.int64), nlp.hess_cols.astype(np.int64))
 
@@ -169,6 +176,9 @@ class _Callbacks:
         self.last_iter = int(iter_count)
         self.tracer.add(iter_count, obj_value, inf_pr, inf_du, mu=mu, alg_mod=alg_mod,
                         alpha_pr=alpha_pr)
+        if time.perf_counter() > self.deadline:
+            self.out_of_time = True
+            return False
         return True
 
 
@@ -253,6 +263,7 @@ class IpoptSolver(Solver):
             return Result(Status.ERROR, f"Ipopt setup failed: {exc}", x0)
 
         tracer.t0 = w0 = time.perf_counter()
+        cb.deadline = w0 + float(opts["max_time"])
         c0 = time.process_time()
         try:
             x, info = problem.solve(x0, lagrange=lagrange, zl=zl, zu=zu)
@@ -268,6 +279,10 @@ class IpoptSolver(Solver):
         name, status = IPOPT_STATUS.get(code, (f"status {code}", Status.ERROR))
         msg = info.get("status_msg", b"")
         msg = msg.decode(errors="replace") if isinstance(msg, bytes) else str(msg)
+        if code == 5 and cb.out_of_time:  # our stop, not the user's: a time limit
+            status = Status.TIME_LIMIT
+            msg = (f"stopped by robobench at the wall-clock max_time "
+                   f"{float(opts['max_time']):g} s (Ipopt {self.versions()[0]} counts CPU time)")
         x = np.asarray(x, float)
         lam_g = np.asarray(info["mult_g"], float).reshape(-1)
         lam_x = np.asarray(info["mult_x_U"], float) - np.asarray(info["mult_x_L"], float)
