@@ -57,12 +57,28 @@ def test_the_key_holds_the_digest_and_the_solver_version(monkeypatch):
     fields = spec.key_fields()
     assert fields["problem_digest"] == definition_digest(problem_definition("hs071"))
     cls = solvers.get_solver("slsqp")
-    assert fields["solver_version"] == "/".join(cls.versions()) and fields["solver_version"]
+    assert fields["solver_version"] == "/".join(
+        [*cls.versions(), f"adapter {solvers.adapter_digest(cls)}"])
+    assert len(solvers.adapter_digest(cls)) == 10
     key = spec.key
     solvers.solver_version.cache_clear()
     monkeypatch.setattr(cls, "versions", classmethod(lambda c: ("9.9", "scipy 99")))
     try:
         assert RunSpec("s", "hs071", "slsqp").key != key  # a new solver version: new runs
+    finally:
+        monkeypatch.undo()
+        solvers.solver_version.cache_clear()
+    assert RunSpec("s", "hs071", "slsqp").key == key
+
+
+def test_an_edited_adapter_does_not_reuse_stored_runs(monkeypatch):
+    """The adapter's source is part of the key: an adapter whose status mapping was fixed
+    (casadi-fatrop read CasADi's return_status, 1 on every failure) must run again."""
+    key = RunSpec("s", "hs071", "slsqp").key
+    solvers.solver_version.cache_clear()
+    monkeypatch.setattr(solvers, "adapter_digest", lambda cls: "0123456789")
+    try:
+        assert RunSpec("s", "hs071", "slsqp").key != key
     finally:
         monkeypatch.undo()
         solvers.solver_version.cache_clear()

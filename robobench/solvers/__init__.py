@@ -10,7 +10,10 @@ from two places is refused, naming both.
 from __future__ import annotations
 
 import functools
+import hashlib
 import importlib
+import inspect
+import sys
 from dataclasses import dataclass
 
 from robobench.errors import BadInput, did_you_mean
@@ -101,14 +104,34 @@ def get_solver(name: str) -> type[Solver]:
         return _unavailable(name, f"{mod} has no class {cls!r}")
 
 
+def adapter_digest(cls: type[Solver]) -> str:
+    """Short sha256 of the adapter's own source: the module of its class and of every base
+    class in robobench.solvers. Part of run keys because an adapter's code decides what is
+    stored (a status mapping, a time check, the multipliers' signs): a corrected adapter must
+    not reuse runs its faulty version stored. Empty where no source file can be read."""
+    mods = {cls.__module__} | {c.__module__ for c in cls.__mro__
+                               if c.__module__.startswith("robobench.solvers")}
+    h = hashlib.sha256()
+    for mod in sorted(mods):
+        try:
+            path = inspect.getsourcefile(sys.modules[mod])
+            with open(path or "", "rb") as fh:
+                h.update(mod.encode())
+                h.update(fh.read())
+        except (KeyError, TypeError, OSError):
+            return ""
+    return h.hexdigest()[:10]
+
+
 @functools.cache
 def solver_version(name: str) -> str:
-    """The adapter's versions as one string (part of run keys): ``"solver/library"``, or
-    ``"unavailable"`` for an adapter that cannot run here."""
+    """The adapter's versions as one string (part of run keys): ``"solver/library/adapter
+    DIGEST"`` (:func:`adapter_digest`), or ``"unavailable"`` for an adapter that cannot run
+    here."""
     cls = get_solver(name)
     if not cls.available()[0]:
         return "unavailable"
-    return "/".join(str(v) for v in cls.versions())
+    return "/".join([*(str(v) for v in cls.versions()), f"adapter {adapter_digest(cls)}"])
 
 
 def _unavailable(name: str, reason: str) -> type[Solver]:
@@ -121,5 +144,5 @@ def _unavailable(name: str, reason: str) -> type[Solver]:
     return Unavailable
 
 
-__all__ = ["BadInput", "Result", "Solver", "Status", "get_solver", "register_solver",
-           "solver_names", "solver_version"]
+__all__ = ["BadInput", "Result", "Solver", "Status", "adapter_digest", "get_solver",
+           "register_solver", "solver_names", "solver_version"]
