@@ -9,6 +9,7 @@ from robobench.errors import BadInput
 from robobench.kkt import verify
 from robobench.problems.registry import build_problem
 from robobench.solvers import get_solver
+from robobench.solvers.base import Status
 
 
 @pytest.mark.parametrize("pid", ["block-1d:N=6", "cartpole-swingup:N=6", "arm-reach:N=6",
@@ -76,3 +77,18 @@ def test_fatrop_structure_option() -> None:
     nlp = build_problem("hs071")
     res = fat.solve(nlp, nlp.x0)
     assert res.solver_specific["structure"] == "none"
+
+
+def test_fatrop_status_from_its_own_flag() -> None:
+    """The status comes from Fatrop's return_flag, not CasADi's return_status (1 on any failure)."""
+    fat = _fatrop()
+    nlp = build_problem("arm-reach:N=10")
+    res = fat.solve(nlp, nlp.x0, options={"max_iter": 2})
+    assert res.status is Status.MAX_ITER
+    assert res.solver_specific["return_code"] == 1
+    # what Fatrop 1.1.8 through CasADi 3.8.2 returned when it stopped at an acceptable point
+    # (the toy OCP of docs/solvers.md with acceptable_iter 5)
+    acc = {"return_status": 1, "success": False, "unified_return_status": "SOLVER_RET_UNKNOWN",
+           "fatrop": {"return_flag": 2, "iterations_count": 45}}
+    assert fat.status(acc, {}, False, 0.1) is Status.ACCEPTABLE
+    assert fat.status_text(acc) == "StopAtAcceptablePoint (2)"

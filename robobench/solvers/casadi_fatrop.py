@@ -52,7 +52,8 @@ from robobench.solvers.casadi_base import (
 )
 from robobench.solvers.ipopt import WARM_MU, WARM_PUSH
 
-#: Fatrop's IpSolverReturnFlag (fatrop/ip_algorithm/ip_algorithm.hpp)
+#: Fatrop's IpSolverReturnFlag (fatrop/ip_algorithm/ip_algorithm.hpp of 1.1.8; 0, 1 and 2 checked
+#: by experiment: a run stopped by acceptable_iter reports 2), read from fatrop_flag()
 FATROP_STATUS: dict[int, tuple[str, Status]] = {
     0: ("Success", Status.CONVERGED),
     1: ("MaxIterExceeded", Status.MAX_ITER),
@@ -64,6 +65,21 @@ FATROP_STATUS: dict[int, tuple[str, Status]] = {
 }
 
 STRUCTURES = ("auto", "stages", "none")
+
+
+def fatrop_flag(stats: dict[str, Any]) -> int | None:
+    """Fatrop's own IpSolverReturnFlag, ``stats["fatrop"]["return_flag"]``.
+
+    Not CasADi's ``stats["return_status"]``: with Fatrop 1.1.8 through CasADi 3.8.2 that is 0 on
+    success and 1 on every failure (observed: 1 for MaxIterExceeded and for
+    StopAtAcceptablePoint, whose return_flag is 1 and 2), so reading it reported every stop at
+    an acceptable point as max_iter.
+    """
+    flag = (stats.get("fatrop") or {}).get("return_flag")
+    if isinstance(flag, (int, np.integer)):
+        return int(flag)
+    rs = stats.get("return_status")
+    return int(rs) if isinstance(rs, (int, np.integer)) and int(rs) == 0 else None
 
 
 def structure_mode(nlp: NLP, requested: str) -> str:
@@ -127,23 +143,23 @@ class CasadiFatrop(CasadiSolver):
 
     def status(self, stats: dict[str, Any], opts: dict[str, Any], time_hit: bool,
                wall: float) -> Status:
-        rs = stats.get("return_status")
-        if isinstance(rs, (int, np.integer)) and int(rs) in FATROP_STATUS:
-            return FATROP_STATUS[int(rs)][1]
+        flag = fatrop_flag(stats)
+        if flag in FATROP_STATUS:
+            return FATROP_STATUS[flag][1]
         return super().status(stats, opts, time_hit, wall)
 
     def status_text(self, stats: dict[str, Any]) -> str:
-        rs = stats.get("return_status")
-        if isinstance(rs, (int, np.integer)):
-            return f"{FATROP_STATUS.get(int(rs), ('unknown flag', None))[0]} ({int(rs)})"
-        return str(rs or "")
+        flag = fatrop_flag(stats)
+        if flag is not None:
+            return f"{FATROP_STATUS.get(flag, ('unknown flag', None))[0]} ({flag})"
+        return str(stats.get("return_status") or "")
 
     def extra_specific(self, stats: dict[str, Any]) -> dict[str, Any]:
-        rs = stats.get("return_status")
+        flag = fatrop_flag(stats)
         dims = {k: [int(v) for v in stats[k]] for k in ("nx", "nu", "ng") if k in stats}
         fat = stats.get("fatrop") or {}
         timings = {k: float(v) for k, v in fat.items() if "time" in k}
-        return {"return_code": int(rs) if isinstance(rs, (int, np.integer)) else None,
+        return {"return_code": flag,
                 "max_time_enforced": False, "stages": int(stats.get("N", -1)) + 1,
                 "structure": getattr(self, "_mode", "none"), "stage_dims": dims,
                 "fatrop_timings": timings}
