@@ -149,3 +149,30 @@ def test_small_instance_solved_by_ipopt_stores_its_metrics(tmp_path) -> None:
     assert m["lift_offs"] == [0, 0, 0, 0] and m["slip"] < 1e-6 and not m["gait"]
     again = gait.metrics_from_solution(problem_definition(pid), np.asarray(r["x"]), True)
     assert m["stance"] == again["stance"] and m["duty_factor"] == again["duty_factor"]
+
+
+@pytest.mark.parametrize("rows", ["", ",ratios=1,noslip_rows=0"])
+def test_prescribed_equalities_have_full_row_rank_at_random_points(rows: str) -> None:
+    """coupling=momentum (the default) drops com(q) = c at the collocation points: with
+    h_lin / m = c' there too, c at the points is fixed twice, once by integrating the
+    velocity rows; the rows are exactly dependent on the short horizon N = 3 (17 of 706, a
+    prescribed walk) and nearly so at N = 10 (smallest singular value 1e-9 at the first
+    collocation point), and Ipopt stalled on them (docs/locomotion.md). Without them, and
+    without the no-slip products (0 = 0 at a prescribed swing point), the equality Jacobian
+    on the free variables has full row rank."""
+    import casadi as ca
+
+    sched = "110111.101011.101011.110111"
+    rng = np.random.default_rng(3)
+
+    def deficit(coupling: str) -> int:
+        d = problem_definition(f"quadruped-walk:N=3,contacts={sched}{rows},coupling={coupling}")
+        eq, free = d.lbg == d.ubg, d.lbx < d.ubx
+        x = np.clip(rng.uniform(d.start_lb - 0.3, d.start_ub + 0.3), d.lbx, d.ubx)
+        J = np.asarray(ca.Function("J", [d.x], [ca.jacobian(d.g, d.x)])(x).full())[eq][:, free]
+        s = np.linalg.svd(J, compute_uv=False)
+        return int(J.shape[0] - np.sum(s > 1e-9 * s[0]))
+
+    assert deficit("momentum") == 0
+    if rows:  # v_t = K h s are equalities here: a stance foot's v_t = 0 joins the count
+        assert deficit("full") > 0

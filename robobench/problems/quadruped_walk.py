@@ -109,7 +109,12 @@ PARAMS = {
                         "_foot_rows); 0: as inequalities", choices=(0, 1)),
     "noslip_rows": ParamSpec(int, 1, "friction=noslip: 1 imposes f_n v_t = 0 (2 rows per foot "
                              "and point); 0 leaves them out (implied by the clearance law and "
-                             "the pair: _foot_rows)", choices=(0, 1)),
+                             "the pair: _foot_rows); never imposed with contacts=",
+                             choices=(0, 1)),
+    "coupling": ParamSpec(str, "momentum", "CoM rows at the collocation points: momentum "
+                          "(h_lin / m = c', h_ang / m = k'; com(q) = c once, at t = 0) or full "
+                          "(com(q) = c too: nearly dependent rows, _model_rows)",
+                          choices=("momentum", "full")),
     "contacts": ParamSpec(str, "", "prescribed schedule (reference rows): per foot LF.RF.LH.RH "
                           "a string of 1 (stance) / 0 (swing), one per collocation point; "
                           "empty: the solver chooses"),
@@ -180,7 +185,8 @@ class _Feet:
         return hit[1], hit[2]
 
 
-def _model_rows(m: cen.CentroidalModel, feet: _Feet) -> list[PathConstraint]:
+def _model_rows(m: cen.CentroidalModel, feet: _Feet, coupling: str = "momentum"
+                ) -> list[PathConstraint]:
     """The rows tying the point variables to the model (equalities, collocation points): the
     lifted state, the foot heights, the centroidal coupling and the moment of the forces.
 
@@ -195,10 +201,12 @@ def _model_rows(m: cen.CentroidalModel, feet: _Feet) -> list[PathConstraint]:
     def height(z: Any, zd: Any, u: Any, w: Any, t: float) -> Any:
         return w[_H:_S] - feet(w)[0][2, :].T
 
-    def coupling(z: Any, zd: Any, u: Any, w: Any, t: float) -> Any:
+    first = 0 if coupling == "full" else 3
+
+    def couple(z: Any, zd: Any, u: Any, w: Any, t: float) -> Any:
         zz = ca.vertcat(w[:cen.NQ], z[cen.NQ:])
         zzd = ca.vertcat(w[cen.NQ:_H], zd[cen.NQ:])
-        return m.coupling(zz, zzd)
+        return m.coupling(zz, zzd)[first:]
 
     def moment(z: Any, zd: Any, u: Any, w: Any, t: float) -> Any:
         c, r = z[cen.NQ:cen.NQ + 3], feet(w)[0]
@@ -206,12 +214,12 @@ def _model_rows(m: cen.CentroidalModel, feet: _Feet) -> list[PathConstraint]:
         return u[TAU:TAU + 3] - tau
 
     return [PathConstraint(fn, 0.0, 0.0, name, where="collocation") for fn, name in (
-        (lift, "lifted state"), (height, "foot heights"), (coupling, "centroidal coupling"),
+        (lift, "lifted state"), (height, "foot heights"), (couple, "centroidal coupling"),
         (moment, "moment of the forces"))]
 
 
 def _foot_rows(feet: _Feet, friction: str, mu: float, noslip_rows: int = 1,
-               ratios: bool = False) -> list[PathConstraint]:
+               ratios: bool = False, prescribed: bool = False) -> list[PathConstraint]:
     """Clearance law and friction rows per foot (module docstring), at the collocation points.
 
     The no-slip products f_n v_t = 0 (``noslip_rows=1``) add nothing to the feasible set: a
@@ -227,7 +235,12 @@ def _foot_rows(feet: _Feet, friction: str, mu: float, noslip_rows: int = 1,
     four inequalities K h -+ v_t >= 0 pinch v_t to 0 with no interior (an interior-point
     method's worst case) and are, with the h bound, five active rows in a 3-dimensional
     span. Likewise the friction pyramid as f_t = bound f_n r_t, r_t in [-1, 1] (controls):
-    at a foot in the air (f_n = 0) |f_t| <= bound f_n pinches f_t to 0 the same way."""
+    at a foot in the air (f_n = 0) |f_t| <= bound f_n pinches f_t to 0 the same way.
+
+    With a ``prescribed`` schedule the products are never imposed: at a swing point f_n is
+    fixed at 0 and the row is 0 = 0 (a zero row of the Jacobian on the free variables: 14
+    of the 14 dependent rows of a prescribed N = 3 walk), at a stance point h is fixed at 0
+    and the clearance law already gives v_t = 0."""
     rows: list[PathConstraint] = []
     bound = MU_NOSLIP if friction == "noslip" else mu
     for i, leg in enumerate(LEGS):
@@ -257,7 +270,7 @@ def _foot_rows(feet: _Feet, friction: str, mu: float, noslip_rows: int = 1,
             rows.append(PathConstraint(clear, 0.0, INF, f"clearance {leg}",
                                        where="collocation"))
             rows.append(PathConstraint(cone, 0.0, INF, f"friction {leg}", where="collocation"))
-        if friction == "noslip" and noslip_rows:
+        if friction == "noslip" and noslip_rows and not prescribed:
             def noslip(z: Any, zd: Any, u: Any, w: Any, t: float, i: int = i) -> Any:
                 return _f(u, i)[2] * feet(w)[1][:2, i]
 
@@ -350,15 +363,18 @@ def _bounds(r: Any, d: float) -> tuple[np.ndarray, np.ndarray]:
     return lo, hi
 
 
-def _ends(ocp: OCP, z0: np.ndarray, d: float, periodic: int) -> None:
+def _ends(ocp: OCP, z0: np.ndarray, d: float, periodic: int, anchor: Any = None) -> None:
     shift = np.zeros(cen.NZ)
     shift[0] = shift[cen.NQ] = d
     if periodic:
         x_ref = float(z0[0])
 
         def cycle(z0s: Any, zd0: Any, zT: Any, zdT: Any) -> Any:
-            return ca.vertcat(zT[:cen.NQ + 3] - z0s[:cen.NQ + 3] - ca.DM(shift[:cen.NQ + 3]),
-                              zdT - zd0, z0s[0] - x_ref, z0s[cen.NQ + 3:])
+            rows = [zT[:cen.NQ + 3] - z0s[:cen.NQ + 3] - ca.DM(shift[:cen.NQ + 3]), zdT - zd0,
+                    z0s[0] - x_ref, z0s[cen.NQ + 3:]]
+            if anchor is not None:  # the one CoM position row (coupling=momentum)
+                rows.append(anchor(z0s[:cen.NQ]) - z0s[cen.NQ:cen.NQ + 3])
+            return ca.vertcat(*rows)
 
         ocp.boundary_constraints.append(BoundaryConstraint(cycle, 0.0, 0.0, "gait cycle"))
     else:
@@ -372,7 +388,8 @@ def _ends(ocp: OCP, z0: np.ndarray, d: float, periodic: int) -> None:
 @register_problem("quadruped-walk", "traj", params=PARAMS, tags=("locomotion", "contact"))
 def quadruped_walk(d: float = 0.3, T: float = 1.0, N: int = 20, periodic: int = 0,
                    friction: str = "noslip", mu: float = 0.7, ratios: int = 0,
-                   noslip_rows: int = 1, contacts: str = "") -> ProblemDef:
+                   noslip_rows: int = 1, contacts: str = "", coupling: str = "momentum"
+                   ) -> ProblemDef:
     """HyQ walks d metres in T seconds, contacts chosen by the solver (complementarity)."""
     m = cen.model()
     r = m.robot
@@ -410,15 +427,15 @@ def quadruped_walk(d: float = 0.3, T: float = 1.0, N: int = 20, periodic: int = 
               w_names=[*(f"qp{j}" for j in range(cen.NQ)), *(f"vp{j}" for j in range(cen.NQ)),
                        *(f"h{leg}" for leg in LEGS),
                        *(f"s{leg}_{ax}" for leg in LEGS for ax in "xy")][:NW + n_s])
-    ocp.path_constraints += _model_rows(m, feet) + _foot_rows(feet, friction, mu, noslip_rows,
-                                                             bool(ratios))
+    ocp.path_constraints += _model_rows(m, feet, coupling) + _foot_rows(
+        feet, friction, mu, noslip_rows, bool(ratios), sched is not None)
     ocp.path_constraints += _grid_rows(m, bool(ratios), () if periodic else (0.0, T))
     if sched is None:
         for i, leg in enumerate(LEGS):
             ocp.complementarity.append(Complementarity(
                 G=lambda z, zd, u, w, t, i=i: _f(u, i)[2],
                 H=lambda z, zd, u, w, t, i=i: w[_H + i], name=f"contact {leg}"))
-    _ends(ocp, z0, d, periodic)
+    _ends(ocp, z0, d, periodic, None if coupling == "full" else m.com)
     prob = transcribe(ocp, N, "standard", name="quadruped-walk")
     if sched is not None:
         _impose_schedule(prob, sched, N)
