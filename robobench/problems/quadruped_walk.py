@@ -9,7 +9,7 @@ Variables per collocation point, besides the state polynomials: the control u = 
 f (12), tau (3)] (piecewise constant, one value per point) and the point variables
 w = [q_p (18), v_p (18), h (4)]. Equality rows tie them to the model: q_p = q, v_p = q' (the
 state lifted to the point, so that the kinematics' second derivatives stay in one point's
-variables: a third of the Hessian), h_i = foot height, the centroidal coupling rows, and
+variables: a third of the Hessian), h_i = foot height, the centroidal momentum rows, and
 tau = sum_i (r_i(q_p) - c) x f_i, so that the dynamics are linear: q'' = a,
 c'' = g (sum f - e_z), k'' = g tau. Per foot i (LF, RF, LH, RH) and collocation point, with
 h_i the height of the foot above the ground z = 0 and v_i its velocity:
@@ -193,7 +193,18 @@ def _model_rows(m: cen.CentroidalModel, feet: _Feet, coupling: str = "momentum"
     Lifting q and q' to point variables keeps the kinematics' second derivatives within one
     point's 40 variables: written on the state polynomials, every kinematic row would depend on
     the interval's 4 x 18 coefficients, and the Lagrangian Hessian would have 16 times the
-    entries (2.2 M instructions at N = 4 instead of a few hundred thousand)."""
+    entries (2.2 M instructions at N = 4 instead of a few hundred thousand).
+
+    The coupling rows are the momentum's, h_lin / m = c' and h_ang / m = k', and, with
+    ``coupling="full"``, com(q) = c as well. That fixes c twice: c is a cubic per interval
+    (C^1, c'' from the forces), so value and slope rows at both points make it the Hermite
+    interpolant of com(q(t)), and its continuity then asks the kinematics for conditions of
+    sensitivity O(h^4); on the first interval (fixed start at rest) the rows nearly cancel.
+    Measured (docs/locomotion.md): 17 exactly dependent equalities of 706 on a prescribed
+    N = 3 walk, singular values 1e-9 (of 20) at the first point at N = 10, and Ipopt's
+    restoration stalled on com_z - c_z of the end intervals. The default ``"momentum"`` keeps
+    one position row, at t = 0 (the fixed start, or the cycle's row: :func:`_ends`): c is
+    the integral of its momentum rows, like k."""
 
     def lift(z: Any, zd: Any, u: Any, w: Any, t: float) -> Any:
         return ca.vertcat(w[:cen.NQ] - z[:cen.NQ], w[cen.NQ:_H] - zd[:cen.NQ])
