@@ -381,9 +381,13 @@ def _ends(ocp: OCP, z0: np.ndarray, d: float, periodic: int, anchor: Any = None)
         x_ref = float(z0[0])
 
         def cycle(z0s: Any, zd0: Any, zT: Any, zdT: Any) -> Any:
-            rows = [zT[:cen.NQ + 3] - z0s[:cen.NQ + 3] - ca.DM(shift[:cen.NQ + 3]), zdT - zd0,
-                    z0s[0] - x_ref, z0s[cen.NQ + 3:]]
-            if anchor is not None:  # the one CoM position row (coupling=momentum)
+            # with the momentum coupling c is anchored at t = 0 (com(q(0)) = c(0)) and then
+            # integrates h_lin / m: c(T) - c(0) = d e_x would repeat q's cycle up to the
+            # collocation error (nearly dependent rows), so only q closes the cycle
+            nc = cen.NQ if anchor is not None else cen.NQ + 3
+            rows = [zT[:nc] - z0s[:nc] - ca.DM(shift[:nc]), zdT - zd0, z0s[0] - x_ref,
+                    z0s[cen.NQ + 3:]]
+            if anchor is not None:
                 rows.append(anchor(z0s[:cen.NQ]) - z0s[cen.NQ:cen.NQ + 3])
             return ca.vertcat(*rows)
 
