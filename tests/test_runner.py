@@ -240,6 +240,32 @@ def test_the_wall_clock_limit_interrupts_a_real_casadi_build():
     assert b.meta == {"family": "traj"}
 
 
+def test_a_timeout_that_surfaces_as_another_exception_is_still_a_time_limit(
+        temporary_problem):
+    """A wrapper that swallows the alarm's exception and raises its own (CasADi's bare
+    excepts, traceback formatting interrupted by the repeated alarm) must not turn a build
+    that ran out of time into a failed build."""
+    import time
+
+    from robobench.bench.construction import build_one
+    from robobench.problems.classic import rosenbrock_box
+
+    def swallowing():
+        t0 = time.perf_counter()
+        while time.perf_counter() - t0 < 3.0:
+            try:
+                time.sleep(0.01)
+            except BaseException as exc:  # noqa: BLE001 - what a bare except does
+                raise RuntimeError("wrapper failed") from exc
+        return rosenbrock_box()
+
+    temporary_problem("test-swallowing-build", swallowing)
+    b = build_one("test-swallowing-build", "product-eq", 0.2, 0)
+    assert b.failure is not None and b.failure[0] == "time_limit", b
+    assert "RuntimeError as it was interrupted" in b.failure[1]
+    assert b.seconds < 2.0
+
+
 def test_memory_cap_covers_problem_construction(tmp_path, temporary_problem):
     from pathlib import Path
 
