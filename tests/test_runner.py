@@ -247,7 +247,11 @@ def test_a_timeout_that_surfaces_as_another_exception_is_still_a_time_limit(
     that ran out of time into a failed build."""
     import time
 
-    from robobench.bench.construction import build_one
+    from robobench.bench.construction import (
+        ConstructionTimeout,
+        build_one,
+        construction_limits,
+    )
     from robobench.problems.classic import rosenbrock_box
 
     def swallowing():
@@ -262,8 +266,14 @@ def test_a_timeout_that_surfaces_as_another_exception_is_still_a_time_limit(
     temporary_problem("test-swallowing-build", swallowing)
     b = build_one("test-swallowing-build", "product-eq", 0.2, 0)
     assert b.failure is not None and b.failure[0] == "time_limit", b
-    assert "RuntimeError as it was interrupted" in b.failure[1]
+    assert "exceeded the wall-clock limit of 0.2 s" in b.failure[1]
     assert b.seconds < 2.0
+    with pytest.raises(ConstructionTimeout, match="RuntimeError as it was interrupted"):
+        with construction_limits(0.1, 0):
+            swallowing()
+    with pytest.raises(ValueError):  # without the alarm, an error stays an error
+        with construction_limits(5.0, 0):
+            raise ValueError("a broken builder")
 
 
 def test_memory_cap_covers_problem_construction(tmp_path, temporary_problem):

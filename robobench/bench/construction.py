@@ -58,27 +58,22 @@ class Built:
     failure: tuple[str, str] | None = None
 
 
-@dataclass
-class Alarm:
-    """Whether the wall-clock alarm of a :func:`construction_limits` block went off: a
-    ConstructionTimeout raised inside CasADi's C++ wrappers or during traceback formatting
-    can reach the caller as another exception (seen once under load), which is still a time
-    limit, not a failed build."""
-
-    fired: bool = False
-
-
 @contextmanager
-def construction_limits(seconds: float, memory_mb: int) -> Iterator[Alarm]:
-    """Wall-clock (SIGALRM, main thread only) and address-space limits for the block."""
+def construction_limits(seconds: float, memory_mb: int) -> Iterator[None]:
+    """Wall-clock (SIGALRM, main thread only) and address-space limits for the block.
+
+    Once the alarm has fired, any exception leaving the block is a ConstructionTimeout: the
+    timeout raised inside CasADi's wrappers or during traceback formatting can surface as
+    another exception (seen once under load), and that is still a time limit, not a failed
+    build."""
     use_alarm = threading.current_thread() is threading.main_thread() and seconds > 0
     old_handler = None
     armed = [True]
-    alarm = Alarm()
+    fired = [False]
     if use_alarm:
         def on_alarm(signum: int, frame: Any) -> None:
             if armed[0]:
-                alarm.fired = True
+                fired[0] = True
                 raise ConstructionTimeout(f"problem construction exceeded the wall-clock "
                                           f"limit of {seconds:g} s")
 
@@ -98,7 +93,13 @@ def construction_limits(seconds: float, memory_mb: int) -> Iterator[Alarm]:
         except (ValueError, OSError):
             pass
     try:
-        yield alarm
+        yield
+    except Exception as exc:
+        if fired[0]:
+            raise ConstructionTimeout(f"problem construction exceeded the wall-clock limit of "
+                                      f"{seconds:g} s ({type(exc).__name__} as it was "
+                                      f"interrupted)") from exc
+        raise
     finally:
         armed[0] = False
         if lowered:
@@ -118,9 +119,8 @@ def define_within_limit(problem: str, seconds: float, memory_mb: int = 0
     wall-clock limit and the memory cap: None when it fits, else (status, why not). Planning
     needs the run keys before any run starts, so this is the first construction a study does."""
     t0 = time.perf_counter()
-    alarm = Alarm()
     try:
-        with construction_limits(seconds, memory_mb) as alarm:
+        with construction_limits(seconds, memory_mb):
             problem_digest(problem)
     except ConstructionTimeout as exc:
         return "time_limit", f"{exc} while building its definition (the run key needs it)"
@@ -128,9 +128,6 @@ def define_within_limit(problem: str, seconds: float, memory_mb: int = 0
         return "error", (f"MemoryError: problem construction exceeded the memory cap "
                          f"({memory_mb} MB) while building its definition (the run key needs it)")
     except Exception:  # noqa: BLE001 - bad ids and broken builders are reported where they were
-        if alarm.fired:
-            return "time_limit", (f"problem construction exceeded the wall-clock limit of "
-                                  f"{seconds:g} s while building its definition")
         return None
     DEFINITION_SECONDS[problem] = time.perf_counter() - t0
     return None
@@ -148,10 +145,8 @@ def build_one(problem: str, formulation: str, seconds: float, memory_mb: int) ->
 
     # the definition, built while planning, is part of the construction and of its limit
     t0 = time.perf_counter() - DEFINITION_SECONDS.get(problem, 0.0)
-    alarm = Alarm()
     try:
-        with construction_limits(max(1e-3, seconds - (time.perf_counter() - t0)),
-                                 memory_mb) as alarm:
+        with construction_limits(max(1e-3, seconds - (time.perf_counter() - t0)), memory_mb):
             nlp = build_problem(problem, transcription(formulation))
     except ConstructionTimeout:
         return Built(time.perf_counter() - t0, problem_family(problem), (
@@ -164,10 +159,6 @@ def build_one(problem: str, formulation: str, seconds: float, memory_mb: int) ->
     except BadInput:
         raise
     except Exception as exc:  # a problem that cannot be built costs its runs, not the study
-        if alarm.fired:  # the timeout, surfacing as another exception
-            return Built(time.perf_counter() - t0, problem_family(problem), (
-                "time_limit", f"problem construction exceeded the wall-clock limit of "
-                f"{seconds:g} s ({type(exc).__name__} as it was interrupted)"))
         return Built(time.perf_counter() - t0, problem_family(problem), (
             "error", f"problem construction failed: {type(exc).__name__}: {exc}"[:2000]))
     return Built(time.perf_counter() - t0, meta_fields(nlp))
