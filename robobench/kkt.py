@@ -418,11 +418,17 @@ def verify(nlp: NLP, x: np.ndarray | None, lam_g: np.ndarray | None = None,
         meas = _dual_measures(nlp, x, gx, grad, J, *returned, tol)
         stat_ret = meas.stat
         candidates.append(("returned", *returned, meas))
+    primal_reasons = []
+    if inf_pr_s > tol.primal:
+        primal_reasons.append(f"primal infeasibility {inf_pr_s:.2e} > {tol.primal:g}")
+    if inf_pr > tol.primal_abs:
+        primal_reasons.append(f"absolute primal infeasibility {inf_pr:.2e} > {tol.primal_abs:g}")
+    mpcc_reasons = ([f"MPCC residual {mpcc:.2e} > {tol.mpcc:g}"]
+                    if nlp.meta.n_comp and not mpcc <= tol.mpcc else [])
     # a point that fails the primal or MPCC test fails whatever its multipliers: the exact fit
     # (TRF + LSMR: its cost grows with n times the LSMR iterations, > 120 s at n ~ 5 000) could
     # only lower the stationarity it reports, never change the verdict, so it is not tried
-    primal_fails = (inf_pr_s > tol.primal or inf_pr > tol.primal_abs
-                    or bool(nlp.meta.n_comp and not mpcc <= tol.mpcc))
+    primal_fails = bool(primal_reasons or mpcc_reasons)
     for exact in ((False,) if primal_fails else (False, True)):
         # the fast sparse fit, then (if it fails, at a primal-feasible point) the exact one
         if any(c[3].passes(tol) for c in candidates):
@@ -432,11 +438,7 @@ def verify(nlp: NLP, x: np.ndarray | None, lam_g: np.ndarray | None = None,
     # prefer the candidate that passes (the solver's own first); else the least failing one
     source, lg, lx, d = min(candidates, key=lambda c: (not c[3].passes(tol),
                                                        max(1.0, c[3].excess(tol))))
-    reasons = []
-    if inf_pr_s > tol.primal:
-        reasons.append(f"primal infeasibility {inf_pr_s:.2e} > {tol.primal:g}")
-    if inf_pr > tol.primal_abs:
-        reasons.append(f"absolute primal infeasibility {inf_pr:.2e} > {tol.primal_abs:g}")
+    reasons = list(primal_reasons)
     if d.stat_s > tol.dual:
         reasons.append(f"stationarity {d.stat_s:.2e} > {tol.dual:g}")
     if d.stat > tol.dual_abs:
@@ -446,8 +448,8 @@ def verify(nlp: NLP, x: np.ndarray | None, lam_g: np.ndarray | None = None,
     if d.comp > tol.complementarity_abs:
         reasons.append(f"absolute complementarity {d.comp:.2e} > {tol.complementarity_abs:g}")
     s_kind = ""
-    if nlp.meta.n_comp and not mpcc <= tol.mpcc:
-        reasons.append(f"MPCC residual {mpcc:.2e} > {tol.mpcc:g}")
+    if mpcc_reasons:
+        reasons += mpcc_reasons
     elif nlp.meta.n_comp and not reasons:  # asked only of a first-order verified point
         s_kind = _mpcc_stationarity(nlp, x, gx, grad, J, lg, lx, tol, reasons)
     out = Verification(not reasons, "; ".join(reasons) or "ok", inf_pr, inf_pr_s, d.stat,
