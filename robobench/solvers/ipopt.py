@@ -140,11 +140,12 @@ class _Callbacks:
     wall-clock limit with no point stored.
     """
 
-    def __init__(self, nlp: NLP, tracer: Tracer, deadline: float = math.inf):
+    def __init__(self, nlp: NLP, tracer: Tracer):
         self.nlp = nlp
         self.tracer = tracer
         self.last_iter = 0
-        self.deadline = deadline
+        #: perf_counter time after which ``intermediate`` stops the solve (set at its start)
+        self.deadline = math.inf
         self.out_of_time = False
         self._struct_j = (nlp.jac_rows.astype(np.int64), nlp.jac_cols.astype(np.int64))
         self._struct_h = (nlp.hess_rows.astype(np.int64), nlp.hess_cols.astype(np.int64))
