@@ -7,6 +7,7 @@ multipliers the solver returns, for each inner solver.
 from __future__ import annotations
 
 import re
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
@@ -218,7 +219,13 @@ def test_default_multiplier_signs_and_counting() -> None:
     assert {"mu", "outer", "inf_pr", "inf_du", "f", "time"} <= set(rows[0])
     sv, lv = get_solver("al").versions()
     assert sv.startswith("robobench-al ") and "scipy" in lv and "numpy" in lv
-    assert re.fullmatch(r"robobench-al \S+\+[0-9a-f]{10}", sv)  # the sources' digest
+    # the run key's adapter digest covers the whole algorithm, not only the adapter module
+    from robobench.solvers import adapter_sources
+    from robobench.solvers.al import outer
+
+    files = adapter_sources(get_solver("al"))
+    assert Path(outer.__file__).resolve() in files
+    assert re.fullmatch(r"robobench-al \S+", sv)
 
 
 @pytest.mark.parametrize("precond", ["diag", "ichol"])

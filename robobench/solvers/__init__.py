@@ -15,6 +15,7 @@ import importlib
 import inspect
 import sys
 from dataclasses import dataclass
+from pathlib import Path
 
 from robobench.errors import BadInput, did_you_mean
 from robobench.solvers.base import Result, Solver, Status
@@ -104,22 +105,38 @@ def get_solver(name: str) -> type[Solver]:
         return _unavailable(name, f"{mod} has no class {cls!r}")
 
 
+def adapter_sources(cls: type[Solver]) -> list[Path]:
+    """The source files that make an adapter: the modules of its class and of its base classes
+    in robobench.solvers, and for a module inside a sub-package (the al's
+    robobench/solvers/al/) every module of that package, since the algorithm lives there."""
+    here = Path(__file__).resolve().parent
+    files: set[Path] = set()
+    for mod in {cls.__module__} | {c.__module__ for c in cls.__mro__
+                                   if c.__module__.startswith("robobench.solvers")}:
+        src = inspect.getsourcefile(sys.modules[mod]) if mod in sys.modules else None
+        if src is None:
+            continue
+        path = Path(src).resolve()
+        package = path.parent
+        if package != here and here in package.parents:
+            files.update(package.glob("*.py"))
+        else:
+            files.add(path)
+    return sorted(files)
+
+
 def adapter_digest(cls: type[Solver]) -> str:
-    """Short sha256 of the adapter's own source: the module of its class and of every base
-    class in robobench.solvers. Part of run keys because an adapter's code decides what is
-    stored (a status mapping, a time check, the multipliers' signs): a corrected adapter must
-    not reuse runs its faulty version stored. Empty where no source file can be read."""
-    mods = {cls.__module__} | {c.__module__ for c in cls.__mro__
-                               if c.__module__.startswith("robobench.solvers")}
+    """Short sha256 of :func:`adapter_sources`. Part of run keys because an adapter's code
+    decides what is stored (a status mapping, a time check, the multipliers' signs, the al's
+    whole algorithm): a corrected adapter must not reuse runs its faulty version stored.
+    Empty where no source file can be read."""
     h = hashlib.sha256()
-    for mod in sorted(mods):
-        try:
-            path = inspect.getsourcefile(sys.modules[mod])
-            with open(path or "", "rb") as fh:
-                h.update(mod.encode())
-                h.update(fh.read())
-        except (KeyError, TypeError, OSError):
-            return ""
+    try:
+        for path in adapter_sources(cls):
+            h.update(path.name.encode())
+            h.update(path.read_bytes())
+    except (TypeError, OSError):
+        return ""
     return h.hexdigest()[:10]
 
 
@@ -144,5 +161,5 @@ def _unavailable(name: str, reason: str) -> type[Solver]:
     return Unavailable
 
 
-__all__ = ["BadInput", "Result", "Solver", "Status", "adapter_digest", "get_solver",
-           "register_solver", "solver_names", "solver_version"]
+__all__ = ["BadInput", "Result", "Solver", "Status", "adapter_digest", "adapter_sources",
+           "get_solver", "register_solver", "solver_names", "solver_version"]

@@ -26,11 +26,8 @@ and ``time_limit``. A run that ends on such a test but within ``acceptable_tol``
 
 from __future__ import annotations
 
-import functools
-import hashlib
 import time
 from collections.abc import Mapping
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -118,9 +115,9 @@ class ALSolver(Solver):
 
     @classmethod
     def versions(cls) -> tuple[str, str]:
-        """The version names the code: a digest of the al package's sources, because run keys
-        include the solver version and an edited algorithm must never reuse stored runs."""
-        return (f"robobench-al {robobench.__version__}+{_source_digest()}",
+        """The release; run keys also hold the digest of the whole al package's sources
+        (solvers.adapter_digest), so an edited algorithm never reuses stored runs."""
+        return (f"robobench-al {robobench.__version__}",
                 f"scipy {scipy.__version__} / numpy {np.__version__}")
 
     def prepare(self, nlp: NLP, options: Mapping[str, Any] | None = None) -> None:
@@ -265,12 +262,3 @@ class ALSolver(Solver):
                            f"KKT multipliers of the product rows); returned its point at "
                            f"min(G, H) ~ {comp.PATH_T:g}: ||g viol|| {viol:.1e}, "
                            f"stationarity {stat:.1e}"}
-
-@functools.lru_cache(maxsize=1)
-def _source_digest() -> str:
-    """Short sha256 of every module of robobench/solvers/al (sorted by name)."""
-    h = hashlib.sha256()
-    for path in sorted(Path(__file__).parent.glob("*.py")):
-        h.update(path.name.encode())
-        h.update(path.read_bytes())
-    return h.hexdigest()[:10]
