@@ -141,11 +141,10 @@ def _derivatives(toy: ToyOcp, x: np.ndarray, lam: np.ndarray
 def condensed_hessian(toy: ToyOcp, x: np.ndarray, lam: np.ndarray, mu: float,
                       sigma_scale: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
     """Fatrop's condensed Hessian H + G_I' Sigma G_I (pd_solver_orig.cpp: slacks and bound
-    duals eliminated) and the equality Jacobian. z = -lam (lower bounds only)
-    s = mu/z for
-    active rows (central path), the residual g - lb for the others
-    ``sigma_scale`` multiplies
-    Sigma of the active rows (Fatrop's own s, z are not exposed through CasADi)."""
+    duals eliminated) and the equality Jacobian. Sigma = z / s with z = -lam (lower bounds
+    only); s = mu / z for the active rows (the central path), the residual g - lb for the
+    others. ``sigma_scale`` multiplies Sigma of the active rows (Fatrop's own s, z are not
+    exposed through CasADi)."""
     H, J, gv = _derivatives(toy, x, lam)
     eq = toy.lbg == toy.ubg
     W = H.copy()
@@ -157,12 +156,18 @@ def condensed_hessian(toy: ToyOcp, x: np.ndarray, lam: np.ndarray, mu: float,
     return W, J[eq]
 
 
+def null_space(A: np.ndarray, tol: float = 1e-10) -> np.ndarray:
+    """An orthonormal basis of A's null space: the right singular vectors whose singular
+    values are not above the absolute ``tol``."""
+    _, sv, vt = np.linalg.svd(A)
+    return vt[int(np.sum(sv > tol)):].T
+
+
 def true_inertia(W: np.ndarray, JE: np.ndarray) -> dict[str, Any]:
     """Inertia of [W JE'; JE 0] and the smallest eigenvalue of the reduced Hessian."""
     n, m = W.shape[0], JE.shape[0]
     ev = np.linalg.eigvalsh(np.block([[W, JE.T], [JE, np.zeros((m, m))]]))
-    _, sv, vt = np.linalg.svd(JE)
-    Z = vt[int(np.sum(sv > 1e-10)):].T
+    Z = null_space(JE)
     red = np.linalg.eigvalsh(Z.T @ W @ Z)
     return {"positive": int(np.sum(ev > 0)), "negative": int(np.sum(ev < 0)), "n": n, "m": m,
             "correct": int(np.sum(ev > 0)) == n and int(np.sum(ev < 0)) == m,
@@ -195,16 +200,13 @@ def _eliminate_on_controls(G: np.ndarray, nu: int, tol: float
 def riccati_test(stages: list[dict[str, Any]], delta_w: float = 0.0,
                  lu_tol: float = 1e-5) -> tuple[bool, Any]:
     """Fatrop's backward Riccati recursion as an inertia test (aug_system_solver.cpp, no
-    delta_c): per stage k (u first, then x) W_k + [B A]' P_{k+1} [B A] + delta_w I
-    the path
-    equalities and the state-only rows propagated from stage k+1 eliminated on the controls;
-    rows without a control pivot propagated to stage k-1
-    the reduced control block must have
-    a Cholesky factor with diagonal >= CHECK_REG
-    finally P_0 on the x_0 left free.
+    delta_c). Per stage k (u first, then x): W_k + [B A]' P_{k+1} [B A] + delta_w I; the path
+    equalities and the state-only rows propagated from stage k+1 are eliminated on the
+    controls, and rows without a control pivot are propagated to stage k-1; the reduced
+    control block must have a Cholesky factor with diagonal >= CHECK_REG; finally P_0 on the
+    x_0 left free.
 
-    ``stages[k]``: nu, nx, W ((nu+nx) square), Geq (rows x (nu+nx)), BA (x_{k+1} = BA [u
-    x],
+    ``stages[k]``: nu, nx, W ((nu+nx) square), Geq (rows x (nu+nx)), BA (x_{k+1} = BA [u; x],
     k < K-1). Returns (passes, failing stage or None)."""
     P = np.zeros((0, 0))
     Hh = np.zeros((0, 0))
@@ -242,8 +244,7 @@ def riccati_test(stages: list[dict[str, Any]], delta_w: float = 0.0,
             P = Wr
         P = (P + P.T) / 2
     if Hh.shape[0]:
-        _, sv, vt = np.linalg.svd(Hh)
-        Z = vt[int(np.sum(sv > lu_tol)):].T
+        Z = null_space(Hh, lu_tol)
         P = Z.T @ P @ Z
     if P.size and np.linalg.eigvalsh(P).min() <= CHECK_REG**2:
         return False, "x0"
@@ -274,9 +275,7 @@ def limit_reduced_min_eig(toy: ToyOcp, x: np.ndarray, lam: np.ndarray,
     H, J, _ = _derivatives(toy, x, lam)
     eq = toy.lbg == toy.ubg
     act = np.flatnonzero(~eq & (np.abs(lam) > active_tol))
-    A = np.vstack([J[eq], J[act]])
-    _, sv, vt = np.linalg.svd(A)
-    Z = vt[int(np.sum(sv > 1e-10)):].T
+    Z = null_space(np.vstack([J[eq], J[act]]))
     return float(np.linalg.eigvalsh(Z.T @ H @ Z).min())
 
 
@@ -287,6 +286,8 @@ def diagnose(toy: ToyOcp, x: np.ndarray, lam: np.ndarray, mu: float = 10**-8.6,
     decade grid) that makes it pass, and the largest Sigma. (At Sigma >= 1e16 a dense
     eigensolver is no arbiter either: the exact statement is limit_reduced_min_eig.)"""
     _, J, _ = _derivatives(toy, x, lam)
+    eq = toy.lbg == toy.ubg
+    act = ~eq & (np.abs(lam) > 1e-6)
     out = []
     for sc in scales:
         W, JE = condensed_hessian(toy, x, lam, mu, sc)
@@ -296,8 +297,6 @@ def diagnose(toy: ToyOcp, x: np.ndarray, lam: np.ndarray, mu: float = 10**-8.6,
         if not ok:
             need = next((float(d) for d in 10.0 ** np.arange(-4, 7)
                          if riccati_test(stages, float(d))[0]), float("inf"))
-        eq = toy.lbg == toy.ubg
-        act = ~eq & (np.abs(lam) > 1e-6)
         out.append({"sigma_scale": sc, "sigma_max": float(np.max(sc * lam[act] ** 2 / mu)),
                     "riccati_passes": ok, "riccati_fails_at": where, "delta_w_needed": need})
     return out

@@ -12,6 +12,7 @@ from robobench.fatrop_stall import (
     condensed_hessian,
     diagnose,
     limit_reduced_min_eig,
+    null_space,
     riccati_test,
     solve_toy,
     toy_ocp,
@@ -96,8 +97,7 @@ def test_riccati_replica_agrees_with_the_dense_inertia() -> None:
                     row[off[k + 1] + stages[k + 1]["nu"] + i] = 1.0
                     rows.append(row)
         E = np.array(rows)
-        _, sv, vt = np.linalg.svd(E)
-        Z = vt[int(np.sum(sv > 1e-10)):].T
+        Z = null_space(E)
         dense_pd = np.linalg.eigvalsh(Z.T @ Wd @ Z).min() > 1e-9
         agree += riccati_test(stages)[0] == dense_pd
         n_pd += dense_pd
