@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import json
+from typing import Any
+
 import numpy as np
 import pandas as pd
 
@@ -23,3 +26,15 @@ def add_panels(df: pd.DataFrame) -> pd.DataFrame:
 def starts_text(df: pd.DataFrame) -> str:
     """The start kinds of the runs, for captions ('random, reference')."""
     return ", ".join(sorted(df["start"].unique())) or "none"
+
+
+def json_object(text: Any) -> dict[str, Any] | None:
+    """A JSON-object store column (solver_specific, problem_metrics) parsed, or None where the
+    row has none (null, empty, or not a JSON object)."""
+    if not isinstance(text, str) or not text:
+        return None
+    try:
+        obj = json.loads(text)
+    except ValueError:
+        return None
+    return obj if isinstance(obj, dict) else None

@@ -20,6 +20,7 @@ from robobench.report import tables as T
 from robobench.report.claims import wilson
 from robobench.report.context import ReportContext
 from robobench.report.registry import register_section
+from robobench.report.sections.common import json_object
 
 #: at most this many (problem, config) pairs get figures
 MAX_FIGURE_PAIRS = 6
@@ -29,19 +30,6 @@ LEG_COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red")
 def rate_text(k: int, n: int) -> str:
     lo, hi = wilson(k, n)
     return f"{k}/{n} [{lo:.0%}, {hi:.0%}]" if n else "-"
-
-
-def _stored_metrics(text: Any) -> dict[str, Any] | None:
-    """The run's ``problem_metrics`` column parsed, or None where the row has none (a store
-    written before the column existed, or a run without a finite point)."""
-    import json
-
-    if not isinstance(text, str) or not text:
-        return None
-    try:
-        return json.loads(text)
-    except ValueError:
-        return None
 
 
 def judged(ctx: ReportContext, df: pd.DataFrame) -> pd.DataFrame:
@@ -54,7 +42,7 @@ def judged(ctx: ReportContext, df: pd.DataFrame) -> pd.DataFrame:
 
     df = df.reset_index(drop=True)
     col = df["problem_metrics"] if "problem_metrics" in df else pd.Series([None] * len(df))
-    stored = [_stored_metrics(v) for v in col]
+    stored = [json_object(v) for v in col]
     missing = df[[m is None for m in stored]]
     xs = (ctx.with_x(missing[["run_key"]]).set_index("run_key")["x"] if not missing.empty
           else pd.Series(dtype=object))

@@ -5,7 +5,6 @@ evaluations alone, store column eval_time, dotted) with its share of the solve. 
 
 from __future__ import annotations
 
-import json
 import math
 
 import numpy as np
@@ -18,6 +17,7 @@ from robobench.report import tables as T
 from robobench.report.context import ReportContext
 from robobench.report.rebuild import n_of, short_problem, without_param
 from robobench.report.registry import register_section
+from robobench.report.sections.common import json_object
 
 
 def _slope_text(s: float) -> str:
@@ -42,12 +42,7 @@ def _kkt_newton_steps(text: object) -> float:
     """The AL's KKT Newton steps from a run's solver_specific JSON (0 where absent): each
     solves the KKT augmented system but is not an inner iteration, so an iteration count
     without them would understate the AL's linear solves."""
-    if not isinstance(text, str) or not text:
-        return 0.0
-    try:
-        value = json.loads(text).get("kkt_newton_steps", 0)
-    except (ValueError, AttributeError):
-        return 0.0
+    value = (json_object(text) or {}).get("kkt_newton_steps", 0)
     return float(value) if isinstance(value, (int, float)) else 0.0
 
 
