@@ -207,3 +207,22 @@ def test_layout_round_trips_through_plain_data() -> None:
     lay = layout_of(info)
     x = np.arange(d.x.numel(), dtype=float)
     assert np.allclose(lay.state(x, [0.3])[0], layout_of(d).state(x, [0.3])[0])
+
+
+def test_scaled_basis_holds_the_monomials_scaled_by_the_interval() -> None:
+    """poly=scaled: per interval the variables are (a, b, c h, d h^2) of the standard basis'
+    q = a + b tau + c tau^2 + d tau^3, so a standard point mapped that way has the same
+    objective and rows (and a, b stay q(t_k), q'(t_k): the same bounds fix the start)."""
+    N, T = 4, 1.0
+    std, scl = (compile_nlp(transcribe(block_ocp(T), N, p)) for p in ("standard", "scaled"))
+    lay = layout_of(transcribe(block_ocp(T), N, "standard"))
+    x = std.x0 + 0.3 * np.random.default_rng(5).standard_normal(std.n)
+    xs = x.copy()
+    state = np.asarray(lay.state_idx)  # (N, 4, nq)
+    h = T / N
+    xs[state[:, 2, :]] *= h
+    xs[state[:, 3, :]] *= h**2
+    assert scl.f_raw(xs) == pytest.approx(std.f_raw(x), rel=1e-12)
+    np.testing.assert_allclose(scl.g_raw(xs), std.g_raw(x), rtol=1e-12, atol=1e-12)
+    np.testing.assert_array_equal(scl.lbx, std.lbx)
+    np.testing.assert_array_equal(scl.ubx, std.ubx)

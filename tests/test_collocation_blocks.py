@@ -64,7 +64,8 @@ def _pendulum_ocp(t_branch: bool = False) -> OCP:
 CASES = [dict(poly="standard", at_grid=True), dict(poly="lagrange", at_grid=True),
          dict(poly="chebyshev", at_grid=False, fix_initial="rows"),
          dict(poly="standard", at_grid=False, state_bounds_at="grid"),
-         dict(poly="lagrange", at_grid=True, state_bounds_at="grid", N=2)]
+         dict(poly="lagrange", at_grid=True, state_bounds_at="grid", N=2),
+         dict(poly="scaled", at_grid=True)]
 
 
 def _pair(case: dict, form: str, t_branch: bool = False):

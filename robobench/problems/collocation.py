@@ -61,6 +61,7 @@ import numpy as np
 from robobench.nlp import INF, ProblemDef
 from robobench.problems.collocation_layout import (
     COLLOCATION_S,
+    MONOMIAL,
     NODES,
     POLYS,
     Layout,
@@ -249,6 +250,6 @@ def layout_of(definition_or_info: ProblemDef | dict[str, Any]) -> Layout:
     return Layout.from_dict(info["collocation"])
 
 
-__all__ = ["COLLOCATION_S", "CONSTRUCTIONS", "OCP", "POLYS", "BoundaryConstraint",
+__all__ = ["COLLOCATION_S", "CONSTRUCTIONS", "MONOMIAL", "OCP", "POLYS", "BoundaryConstraint",
            "Complementarity", "EventConstraint", "Layout", "PathConstraint", "PointVarBound",
            "TerminalConstraint", "basis_matrix", "layout_of", "transcribe"]

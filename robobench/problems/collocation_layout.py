@@ -17,9 +17,12 @@ import numpy as np
 
 from robobench.nlp import as_vector
 
-POLYS = ("standard", "lagrange", "chebyshev")
+POLYS = ("standard", "lagrange", "chebyshev", "scaled")
 """State parametrisations: standard shifted monomials, Lagrange at equidistant nodes, Lagrange at
-Chebyshev-Lobatto nodes."""
+Chebyshev-Lobatto nodes, and the shifted monomials with c, d scaled by h, h**2."""
+#: the bases whose parameters are the monomial coefficients (a = q(t_k), b = q'(t_k), c, d;
+#: "scaled" holds c h and d h**2): their variable blocks are named a, b, c, d
+MONOMIAL = ("standard", "scaled")
 
 #: collocation points as fractions of the interval: the two Gauss-Legendre points
 COLLOCATION_S = (0.5 - math.sqrt(3.0) / 6.0, 0.5 + math.sqrt(3.0) / 6.0)
@@ -132,6 +135,8 @@ def basis_matrix(poly: str, h: float) -> np.ndarray:
     Vandermonde of the nodes for a Lagrange basis."""
     if poly == "standard":
         return np.eye(4)
+    if poly == "scaled":
+        return np.diag([1.0, 1.0, 1.0 / h, 1.0 / h**2])
     if poly not in NODES:
         raise ValueError(f"unknown polynomial basis {poly!r}; known: {', '.join(POLYS)}")
     tau = np.asarray(NODES[poly]) * h
@@ -271,7 +276,7 @@ def initial_guess(al: Allocation, N: int, h: float, nq: int, nu: int, nw: int, B
 def var_blocks(al: Allocation, poly: str, nw: int) -> dict[str, np.ndarray]:
     """Names of the variable blocks (for figures)."""
     blocks: dict[str, np.ndarray] = {"u": al.u_idx.reshape(-1)}
-    if poly == "standard":
+    if poly in MONOMIAL:
         for i, c in enumerate("abcd"):
             blocks[c] = al.state_idx[:, i, :].reshape(-1)
     else:

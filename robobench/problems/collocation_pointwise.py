@@ -16,6 +16,7 @@ import numpy as np
 from robobench.nlp import INF, ProblemDef, as_vector
 from robobench.problems.collocation_layout import (
     COLLOCATION_S,
+    MONOMIAL,
     NODES,
     Layout,
     add_point_terms,
@@ -269,7 +270,7 @@ def transcribe_pointwise(ocp: OCP, N: int, poly: str = "standard", *, at_grid: b
     comp_H = ca.vertcat(*rows.H) if rows.H else None
 
     blocks: dict[str, np.ndarray] = {"u": u_idx.reshape(-1)}
-    if poly == "standard":
+    if poly in MONOMIAL:
         for i, c in enumerate("abcd"):
             blocks[c] = state_idx[:, i, :].reshape(-1)
     else:

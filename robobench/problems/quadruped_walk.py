@@ -50,6 +50,11 @@ seeded uniform perturbation of +-START_RADIUS on every free variable (clipped to
 Joint and orientation limits: the model's (URDF joints, HYQ_FLOAT_ANGLES), at the grid points;
 base x within [x_ref - 0.2, x_ref + d + 0.2], y within +-0.2 m.
 
+State basis: ``poly=scaled`` by default (collocation_layout.basis_matrix): the cubics'
+coefficients (a, b, c h, d h^2), so that every coefficient moves q' by O(1); with the standard
+(a, b, c, d) the joint coefficients d have curvature 1e-7, below the inertia corrections of
+Newton solvers (docs/locomotion.md, "Fourth session").
+
 Size at the defaults (N = 20): n = 4 840 variables (N (4 * 24 + 2 * (33 + 40))), 160 pairs,
 both sides plain variables (bounds).
 """
@@ -66,6 +71,7 @@ from robobench.nlp import INF, ProblemDef
 from robobench.problems import centroidal as cen
 from robobench.problems.collocation import (
     OCP,
+    POLYS,
     BoundaryConstraint,
     Complementarity,
     PathConstraint,
@@ -115,6 +121,10 @@ PARAMS = {
                           "(h_lin / m = c', h_ang / m = k'; com(q) = c once, at t = 0) or full "
                           "(com(q) = c too: nearly dependent rows, _model_rows)",
                           choices=("momentum", "full")),
+    "poly": ParamSpec(str, "scaled", "state parametrisation of the collocation, the same cubics "
+                      "(docs/collocation.md): scaled (a, b, c h, d h^2; the default: Ipopt 35.0 -> "
+                      "9.4 s on the prescribed N = 10 trot), standard (a, b, c, d), lagrange, "
+                      "chebyshev", choices=POLYS),
     "contacts": ParamSpec(str, "", "prescribed schedule (reference rows): per foot LF.RF.LH.RH "
                           "a string of 1 (stance) / 0 (swing), one per collocation point; "
                           "empty: the solver chooses"),
@@ -403,8 +413,8 @@ def _ends(ocp: OCP, z0: np.ndarray, d: float, periodic: int, anchor: Any = None)
 @register_problem("quadruped-walk", "traj", params=PARAMS, tags=("locomotion", "contact"))
 def quadruped_walk(d: float = 0.3, T: float = 1.0, N: int = 20, periodic: int = 0,
                    friction: str = "noslip", mu: float = 0.7, ratios: int = 0,
-                   noslip_rows: int = 1, contacts: str = "", coupling: str = "momentum"
-                   ) -> ProblemDef:
+                   noslip_rows: int = 1, contacts: str = "", coupling: str = "momentum",
+                   poly: str = "scaled") -> ProblemDef:
     """HyQ walks d metres in T seconds, contacts chosen by the solver (complementarity)."""
     m = cen.model()
     r = m.robot
@@ -451,7 +461,7 @@ def quadruped_walk(d: float = 0.3, T: float = 1.0, N: int = 20, periodic: int = 
                 G=lambda z, zd, u, w, t, i=i: _f(u, i)[2],
                 H=lambda z, zd, u, w, t, i=i: w[_H + i], name=f"contact {leg}"))
     _ends(ocp, z0, d, periodic, None if coupling == "full" else m.com)
-    prob = transcribe(ocp, N, "standard", name="quadruped-walk")
+    prob = transcribe(ocp, N, poly, name="quadruped-walk")
     if sched is not None:
         _impose_schedule(prob, sched, N)
     elif not periodic:

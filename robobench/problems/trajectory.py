@@ -34,6 +34,7 @@ import numpy as np
 from robobench.errors import BadInput
 from robobench.nlp import INF, NLP, ProblemDef
 from robobench.problems.collocation import (
+    MONOMIAL,
     OCP,
     POLYS,
     Complementarity,
@@ -190,7 +191,7 @@ def _arm_info(d: ProblemDef, robot: Any, contacts: list[Contact], extra: dict[st
     lay = layout_of(d)
     lo = np.where(np.isfinite(d.lbx), d.lbx, d.x0 - 1.0)
     hi = np.where(np.isfinite(d.ubx), d.ubx, d.x0 + 1.0)
-    if lay.poly == "standard":
+    if lay.poly in MONOMIAL:
         a = np.asarray(lay.state_idx)[:, 0, :]
         lo[a] = np.maximum(lo[a], np.broadcast_to(robot.lower, a.shape))
         hi[a] = np.minimum(hi[a], np.broadcast_to(robot.upper, a.shape))
