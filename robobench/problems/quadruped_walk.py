@@ -50,10 +50,11 @@ seeded uniform perturbation of +-START_RADIUS on every free variable (clipped to
 Joint and orientation limits: the model's (URDF joints, HYQ_FLOAT_ANGLES), at the grid points;
 base x within [x_ref - 0.2, x_ref + d + 0.2], y within +-0.2 m.
 
-State basis: ``poly=scaled`` by default (collocation_layout.basis_matrix): the cubics'
-coefficients (a, b, c h, d h^2), so that every coefficient moves q' by O(1); with the standard
-(a, b, c, d) the joint coefficients d have curvature 1e-7, below the inertia corrections of
-Newton solvers (docs/locomotion.md, "Fourth session").
+State basis: ``poly=standard`` (a, b, c, d) by default; ``poly=scaled`` (a, b, c h, d h^2,
+collocation_layout.basis_matrix) makes every coefficient move q' by O(1), where the standard
+joint coefficients d have curvature 1e-7, below the inertia corrections of Newton solvers. It
+helps Ipopt and al on the prescribed schedule but not al on the free problem (one run each,
+docs/locomotion.md, "Fourth session"), so the default is unchanged.
 
 Size at the defaults (N = 20): n = 4 840 variables (N (4 * 24 + 2 * (33 + 40))), 160 pairs,
 both sides plain variables (bounds).
@@ -121,9 +122,9 @@ PARAMS = {
                           "(h_lin / m = c', h_ang / m = k'; com(q) = c once, at t = 0) or full "
                           "(com(q) = c too: nearly dependent rows, _model_rows)",
                           choices=("momentum", "full")),
-    "poly": ParamSpec(str, "scaled", "state parametrisation of the collocation, the same cubics "
-                      "(docs/collocation.md): scaled (a, b, c h, d h^2; the default: Ipopt 35.0 -> "
-                      "9.4 s on the prescribed N = 10 trot), standard (a, b, c, d), lagrange, "
+    "poly": ParamSpec(str, "standard", "state parametrisation of the collocation, the same "
+                      "cubics (docs/collocation.md): standard (a, b, c, d), scaled (a, b, c h, "
+                      "d h^2: Ipopt 35.0 -> 9.4 s on the prescribed N = 10 trot), lagrange, "
                       "chebyshev", choices=POLYS),
     "contacts": ParamSpec(str, "", "prescribed schedule (reference rows): per foot LF.RF.LH.RH "
                           "a string of 1 (stance) / 0 (swing), one per collocation point; "
@@ -414,7 +415,7 @@ def _ends(ocp: OCP, z0: np.ndarray, d: float, periodic: int, anchor: Any = None)
 def quadruped_walk(d: float = 0.3, T: float = 1.0, N: int = 20, periodic: int = 0,
                    friction: str = "noslip", mu: float = 0.7, ratios: int = 0,
                    noslip_rows: int = 1, contacts: str = "", coupling: str = "momentum",
-                   poly: str = "scaled") -> ProblemDef:
+                   poly: str = "standard") -> ProblemDef:
     """HyQ walks d metres in T seconds, contacts chosen by the solver (complementarity)."""
     m = cen.model()
     r = m.robot
