@@ -124,7 +124,7 @@ PARAMS = {
                           choices=("momentum", "full")),
     "poly": ParamSpec(str, "standard", "state parametrisation of the collocation, the same "
                       "cubics (docs/collocation.md): standard (a, b, c, d), scaled (a, b, c h, "
-                      "d h^2: Ipopt 35.0 -> 9.4 s on the prescribed N = 10 trot), lagrange, "
+                      "d h^2: Ipopt 20.4 -> 10.1 s on the prescribed N = 10 trot), lagrange, "
                       "chebyshev", choices=POLYS),
     "contacts": ParamSpec(str, "", "prescribed schedule (reference rows): per foot LF.RF.LH.RH "
                           "a string of 1 (stance) / 0 (swing), one per collocation point; "
