@@ -24,6 +24,10 @@ import numpy as np
 
 #: Fatrop 1.1.8's check_reg: every diagonal entry of a Cholesky factor must be >= this
 CHECK_REG = 1e-8
+#: the barrier parameter at which Fatrop's log shows the stall (its floor, 2.5e-9)
+MU_FLOOR = 10**-8.6
+#: an inequality row is active at a solution when its multiplier exceeds this
+ACTIVE_LAM = 1e-6
 N_TOY = 10
 CENTRE = np.array([1.0, 0.05])
 RADIUS = 0.5
@@ -111,6 +115,8 @@ def solve_toy(toy: ToyOcp, solver: str, x0: np.ndarray | None = None,
     ``ipopt``): x, lam_g, f, the solver's own flag and iteration count."""
     import casadi as ca
 
+    from robobench.solvers.casadi_fatrop import fatrop_flag
+
     o: dict[str, Any] = {"print_time": False}
     if solver == "fatrop":
         o.update({"structure_detection": "manual", "N": N_TOY, "nx": [2] * (N_TOY + 1),
@@ -121,7 +127,7 @@ def solve_toy(toy: ToyOcp, solver: str, x0: np.ndarray | None = None,
     S = ca.nlpsol("toy", solver, {"x": toy.w, "f": toy.f, "g": toy.g}, o)
     R = S(x0=toy.start() if x0 is None else x0, lbg=toy.lbg, ubg=toy.ubg)
     st = S.stats()
-    flag = (st.get("fatrop") or {}).get("return_flag", st.get("return_status"))
+    flag = fatrop_flag(st) if solver == "fatrop" else st.get("return_status")
     return {"x": np.array(R["x"]).ravel(), "lam_g": np.array(R["lam_g"]).ravel(),
             "f": float(R["f"]), "flag": flag, "iterations": int(st["iter_count"]),
             "success": bool(st.get("success"))}
@@ -138,14 +144,17 @@ def _derivatives(toy: ToyOcp, x: np.ndarray, lam: np.ndarray
     return H, J, gv
 
 
-def condensed_hessian(toy: ToyOcp, x: np.ndarray, lam: np.ndarray, mu: float,
-                      sigma_scale: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+def condensed_hessian(toy: ToyOcp, x: np.ndarray, lam: np.ndarray, mu: float = MU_FLOOR,
+                      sigma_scale: float = 1.0,
+                      derivatives: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+                      ) -> tuple[np.ndarray, np.ndarray]:
     """Fatrop's condensed Hessian H + G_I' Sigma G_I (pd_solver_orig.cpp: slacks and bound
     duals eliminated) and the equality Jacobian. Sigma = z / s with z = -lam (lower bounds
     only); s = mu / z for the active rows (the central path), the residual g - lb for the
     others. ``sigma_scale`` multiplies Sigma of the active rows (Fatrop's own s, z are not
-    exposed through CasADi)."""
-    H, J, gv = _derivatives(toy, x, lam)
+    exposed through CasADi). ``derivatives``: (H, J, g) at (x, lam) when the caller has
+    them (diagnose condenses one point at several scales)."""
+    H, J, gv = derivatives if derivatives is not None else _derivatives(toy, x, lam)
     eq = toy.lbg == toy.ubg
     W = H.copy()
     for r in np.flatnonzero(~eq):
@@ -267,7 +276,7 @@ def toy_stages(toy: ToyOcp, W: np.ndarray, J: np.ndarray) -> list[dict[str, Any]
 
 
 def limit_reduced_min_eig(toy: ToyOcp, x: np.ndarray, lam: np.ndarray,
-                          active_tol: float = 1e-6) -> float:
+                          active_tol: float = ACTIVE_LAM) -> float:
     """Smallest eigenvalue of the Lagrangian Hessian on the null space of the equalities and
     the active rows: the reduced Hessian of the condensed system in the limit Sigma -> inf.
     Positive means the condensed system has the right inertia for every Sigma large enough
@@ -279,18 +288,18 @@ def limit_reduced_min_eig(toy: ToyOcp, x: np.ndarray, lam: np.ndarray,
     return float(np.linalg.eigvalsh(Z.T @ H @ Z).min())
 
 
-def diagnose(toy: ToyOcp, x: np.ndarray, lam: np.ndarray, mu: float = 10**-8.6,
+def diagnose(toy: ToyOcp, x: np.ndarray, lam: np.ndarray, mu: float = MU_FLOOR,
              scales: tuple[float, ...] = (1.0, 1e4, 1e8, 1e9, 1e10)) -> list[dict[str, Any]]:
     """At (x, lam): the Riccati replica's verdict (in double precision) for Sigma of the active
     rows at ``scales`` times its central-path value z^2/mu, with the smallest delta_w (of a
     decade grid) that makes it pass, and the largest Sigma. (At Sigma >= 1e16 a dense
     eigensolver is no arbiter either: the exact statement is limit_reduced_min_eig.)"""
-    _, J, _ = _derivatives(toy, x, lam)
-    eq = toy.lbg == toy.ubg
-    act = ~eq & (np.abs(lam) > 1e-6)
+    derivs = _derivatives(toy, x, lam)
+    J = derivs[1]
+    act = (toy.lbg != toy.ubg) & (np.abs(lam) > ACTIVE_LAM)
     out = []
     for sc in scales:
-        W, JE = condensed_hessian(toy, x, lam, mu, sc)
+        W, _ = condensed_hessian(toy, x, lam, mu, sc, derivs)
         stages = toy_stages(toy, W, J)
         ok, where = riccati_test(stages)
         need = 0.0

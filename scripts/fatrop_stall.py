@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 
 from robobench.fatrop_stall import (
+    MU_FLOOR,
     condensed_hessian,
     diagnose,
     limit_reduced_min_eig,
@@ -21,8 +22,7 @@ from robobench.fatrop_stall import (
     toy_ocp,
     true_inertia,
 )
-
-FLAGS = {0: "Success", 1: "MaxIterExceeded", 2: "StopAtAcceptablePoint"}
+from robobench.solvers.casadi_fatrop import FATROP_STATUS
 
 
 def main() -> None:
@@ -32,18 +32,19 @@ def main() -> None:
     a = ap.parse_args()
     toy = toy_ocp(tuple(int(s) for s in a.stages.split(",")))
     fat = solve_toy(toy, "fatrop")
-    print(f"fatrop: return_flag {fat['flag']} ({FLAGS.get(fat['flag'], '?')}), "
+    print(f"fatrop: return_flag {fat['flag']} ({FATROP_STATUS.get(fat['flag'], ('?',))[0]}), "
           f"{fat['iterations']} iterations, f {fat['f']:.10f}")
     ipo = solve_toy(toy, "ipopt", fat["x"])
     dx = float(abs(ipo["x"] - fat["x"]).max())
     print(f"ipopt from fatrop's point: {ipo['flag']}, {ipo['iterations']} iterations, "
           f"f {ipo['f']:.10f}, max |x - x_fatrop| {dx:.1e}")
     lim = limit_reduced_min_eig(toy, fat["x"], fat["lam_g"])
-    W, JE = condensed_hessian(toy, fat["x"], fat["lam_g"], 10**-8.6)
+    W, JE = condensed_hessian(toy, fat["x"], fat["lam_g"], MU_FLOOR)
     ti = true_inertia(W, JE)
     print(f"inertia at fatrop's point: Lagrangian Hessian on the null space of the equalities "
           f"and active rows: min eig {lim:.4f} (> 0: right inertia for every large Sigma); "
-          f"with Sigma on the central path (mu 2.5e-9): (+{ti['positive']}, -{ti['negative']}) "
+          f"with Sigma on the central path (mu {MU_FLOOR:.1e}): "
+          f"(+{ti['positive']}, -{ti['negative']}) "
           f"for n {ti['n']}, m {ti['m']}: {'correct' if ti['correct'] else 'WRONG'}")
     print("double-precision replica of Fatrop's Riccati test, Sigma of the active rows scaled:")
     for d in diagnose(toy, fat["x"], fat["lam_g"]):

@@ -214,8 +214,9 @@ def test_scaled_basis_holds_the_monomials_scaled_by_the_interval() -> None:
     q = a + b tau + c tau^2 + d tau^3, so a standard point mapped that way has the same
     objective and rows (and a, b stay q(t_k), q'(t_k): the same bounds fix the start)."""
     N, T = 4, 1.0
-    std, scl = (compile_nlp(transcribe(block_ocp(T), N, p)) for p in ("standard", "scaled"))
-    lay = layout_of(transcribe(block_ocp(T), N, "standard"))
+    d_std = transcribe(block_ocp(T), N, "standard")
+    std, scl = compile_nlp(d_std), compile_nlp(transcribe(block_ocp(T), N, "scaled"))
+    lay = layout_of(d_std)
     x = std.x0 + 0.3 * np.random.default_rng(5).standard_normal(std.n)
     xs = x.copy()
     state = np.asarray(lay.state_idx)  # (N, 4, nq)

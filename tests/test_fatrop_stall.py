@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from robobench.fatrop_stall import (
+    MU_FLOOR,
     condensed_hessian,
     diagnose,
     limit_reduced_min_eig,
@@ -45,7 +46,7 @@ def test_fatrop_stops_at_a_regular_local_solution(toy_run) -> None:
     assert np.abs(ipo["x"] - fat["x"]).max() < 1e-6
     # the primal-dual system has the right inertia there, for any large Sigma ...
     assert limit_reduced_min_eig(toy, fat["x"], fat["lam_g"]) > 0.1
-    W, JE = condensed_hessian(toy, fat["x"], fat["lam_g"], 10**-8.6)
+    W, JE = condensed_hessian(toy, fat["x"], fat["lam_g"], MU_FLOOR)
     assert true_inertia(W, JE)["correct"]
     # ... and with a looser tolerance Fatrop ends before mu reaches its floor
     assert solve_toy(toy, "fatrop", options={"tol": 1e-6})["flag"] == 0

@@ -16,7 +16,6 @@ import numpy as np
 from robobench.nlp import INF, ProblemDef, as_vector
 from robobench.problems.collocation_layout import (
     COLLOCATION_S,
-    MONOMIAL,
     NODES,
     Layout,
     add_point_terms,
@@ -24,6 +23,7 @@ from robobench.problems.collocation_layout import (
     as_column,
     basis_matrix,
     e_row,
+    var_blocks,
 )
 from robobench.problems.collocation_stages import stage_spec, w_by_interval
 
@@ -269,18 +269,10 @@ def transcribe_pointwise(ocp: OCP, N: int, poly: str = "standard", *, at_grid: b
     comp_G = ca.vertcat(*rows.G) if rows.G else None
     comp_H = ca.vertcat(*rows.H) if rows.H else None
 
-    blocks: dict[str, np.ndarray] = {"u": u_idx.reshape(-1)}
-    if poly in MONOMIAL:
-        for i, c in enumerate("abcd"):
-            blocks[c] = state_idx[:, i, :].reshape(-1)
-    else:
-        blocks["nodes"] = state_idx.reshape(-1)
-    if nw:
-        blocks["w"] = np.concatenate(w_idx)
     return ProblemDef(
         name=name, family=family, x=x, f=f, g=g, lbg=lbg, ubg=ubg, lbx=lbx, ubx=ubx, x0=x0,
         p=ocp.p, p0=None if ocp.p0 is None else np.asarray(ocp.p0, float),
-        comp_G=comp_G, comp_H=comp_H, var_blocks=blocks,
+        comp_G=comp_G, comp_H=comp_H, var_blocks=var_blocks(al, poly, nw),
         info={"collocation": layout.to_dict()},
         stages=stage_spec(poly, state_idx, u_idx, w_by_interval(pts, w_idx, N), gap,
                           bool(ocp.boundary_constraints)))

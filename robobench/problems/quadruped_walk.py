@@ -72,7 +72,6 @@ from robobench.nlp import INF, ProblemDef
 from robobench.problems import centroidal as cen
 from robobench.problems.collocation import (
     OCP,
-    POLYS,
     BoundaryConstraint,
     Complementarity,
     PathConstraint,
@@ -80,6 +79,7 @@ from robobench.problems.collocation import (
     transcribe,
 )
 from robobench.problems.registry import ParamSpec, register_problem
+from robobench.problems.trajectory import POLY_PARAM
 
 #: clearance law: |v_t| <= K_CLEAR h (1/s)
 K_CLEAR = 25.0
@@ -122,10 +122,7 @@ PARAMS = {
                           "(h_lin / m = c', h_ang / m = k'; com(q) = c once, at t = 0) or full "
                           "(com(q) = c too: nearly dependent rows, _model_rows)",
                           choices=("momentum", "full")),
-    "poly": ParamSpec(str, "standard", "state parametrisation of the collocation, the same "
-                      "cubics (docs/collocation.md): standard (a, b, c, d), scaled (a, b, c h, "
-                      "d h^2: Ipopt 20.4 -> 10.1 s on the prescribed N = 10 trot), lagrange, "
-                      "chebyshev", choices=POLYS),
+    "poly": POLY_PARAM,
     "contacts": ParamSpec(str, "", "prescribed schedule (reference rows): per foot LF.RF.LH.RH "
                           "a string of 1 (stance) / 0 (swing), one per collocation point; "
                           "empty: the solver chooses"),
