@@ -85,6 +85,20 @@ def test_mpcc_toy_product_eq(inner: str) -> None:
     assert nlp.comp_residual(res.x) < 1e-6
 
 
+def test_acceptable_end_game_replaces_an_unverifiable_point() -> None:
+    """Stopped after 8 outer iterations, al's point on mpcc-bard3 is 1.2e-5 infeasible with
+    min(G, H) 2.4e-6; the tightened problem, from there, also stops at max_iter but within
+    acceptable_tol (a row side within 4e-7 of 0). That point, not the AL's, is returned."""
+    nlp = build_problem("mpcc-bard3", "product-eq")
+    raw, raw_ver = solve(nlp, nlp.x0, max_iter=8, comp_polish=False)
+    assert raw.status == Status.MAX_ITER and not raw_ver.verified
+    res, ver = solve(nlp, nlp.x0, max_iter=8)
+    assert res.solver_specific["polish"]["polish_status"] == "acceptable"
+    assert res.status == Status.ACCEPTABLE and "end game" in res.message
+    assert_verified(res, ver)  # with its own multipliers, mapped at the tightened point
+    assert nlp.comp_residual(res.x) < 1e-6
+
+
 # ------------------------------------------------------------------------------ random QPs
 def _random_qp(seed: int, n: int, m: int) -> tuple[NLP, np.ndarray]:
     rng = np.random.default_rng(seed)

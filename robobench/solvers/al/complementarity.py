@@ -158,17 +158,23 @@ def path_point(nlp: NLP, branch: Branch, x_lim: np.ndarray, x_al: np.ndarray,
     return x_lim + s * (x_al - x_lim), lam, s
 
 
-def original_multipliers(nlp: NLP, branch: Branch, lam_g: np.ndarray, lam_x: np.ndarray
-                         ) -> tuple[np.ndarray, np.ndarray]:
+def original_multipliers(nlp: NLP, branch: Branch, lam_g: np.ndarray, lam_x: np.ndarray,
+                         G: np.ndarray, H: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The TNLP's multipliers as multipliers of the product transcription (module
-    docstring)."""
+    docstring), at the TNLP's point, whose sides are ``(G, H)``.
+
+    The product row's gradient there is ``H_k grad G_k`` (G_k fixed at 0), so a moved
+    multiplier is divided by the free side's value *at that point*, not at the AL's point
+    where the branch was identified: with the latter, a free side that moved by a few percent
+    during the tightened solve left stationarity residuals of 0.1 on the fixed sides
+    (quadruped-walk:N=10,periodic=1, docs/locomotion.md)."""
     lam_g, lam_x = lam_g.copy(), lam_x.copy()
     rows = nlp.comp_form_rows
     for k in range(len(rows)):
         lam_g[rows[k]] = 0.0
         biactive = branch.fix_G[k] and branch.fix_H[k]
-        for fixed, where, other in ((branch.fix_G[k], nlp.comp_sides[0][k], branch.H[k]),
-                                    (branch.fix_H[k], nlp.comp_sides[1][k], branch.G[k])):
+        for fixed, where, other in ((branch.fix_G[k], nlp.comp_sides[0][k], H[k]),
+                                    (branch.fix_H[k], nlp.comp_sides[1][k], G[k])):
             if not fixed or biactive:
                 continue
             kind, i = where

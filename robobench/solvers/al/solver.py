@@ -50,6 +50,11 @@ preload()
 NW_MU0 = 10.0
 #: penalty increases without progress that end the large-start run (then the restart)
 LARGE_START_STALL = 3
+#: end-game statuses whose point replaces the AL's: an ``acceptable`` tightened solve (within
+#: acceptable_tol, complementarity exact) beats an AL point whose pairs are off by more than
+#: acceptable_tol, which no verifier accepts (quadruped-walk:N=10,periodic=1: max_iter at
+#: min(G, H) 1.2e-5, its tightened solve ended acceptable and was thrown away)
+POLISH_KEPT = (Status.CONVERGED, Status.ACCEPTABLE)
 
 
 class ALSolver(Solver):
@@ -191,7 +196,8 @@ class ALSolver(Solver):
                 verbose: bool) -> Result:
         """Complementarity end game (complementarity.py): the tightened problem of the
         branch identified at ``res.x``, solved by the same outer loop from there; its
-        solution replaces ``res`` only when it converged with ``min(G, H) = 0``. It runs only
+        solution replaces ``res`` when it converged or ended acceptable (POLISH_KEPT), is
+        strongly stationary and has ``min(G, H)`` within that solve's own feasibility. It runs only
         when some pair is farther than ``acceptable_tol`` from complementarity: below that
         the tightened problem costs more outer iterations than it buys (arm-two-walls N =
         50: 270 inner iterations to go from 5e-8 to 4e-10, then not converged)."""
@@ -212,26 +218,30 @@ class ALSolver(Solver):
                               omega_star, eta_star, verbose)
         for i, row in enumerate(tracer.rows):  # one numbering over both runs
             row["iteration"] = i
-        after = comp.comp_residual(*comp.side_values(nlp, model, pol.x))
+        sides = comp.side_values(nlp, model, pol.x)
+        after = comp.comp_residual(*sides)
         info = {"comp_residual_before": before, "comp_residual_after": after,
                 "polish_status": pol.status.value, "polish_iterations": pol.iterations,
                 "biactive": int(np.count_nonzero(branch.fix_G & branch.fix_H))}
         total = {"iterations": res.iterations + pol.iterations,
                  "inner_iterations": res.inner_iterations + pol.inner_iterations,
                  "cg_iterations": res.cg_iterations + pol.cg_iterations}
-        stationary = pol.status == Status.CONVERGED and comp.strongly_stationary(
-            nlp, branch, pol.lam_g, pol.lam_x, float(opts["acceptable_tol"]))
+        tol = float(opts["acceptable_tol"])
+        stationary = pol.status in POLISH_KEPT and comp.strongly_stationary(
+            nlp, branch, pol.lam_g, pol.lam_x, tol)
         info["strongly_stationary"] = bool(stationary)
-        if pol.status == Status.CONVERGED and not stationary:
-            near = self._path_point(nlp, model, branch, pol.x, res, float(opts["acceptable_tol"]))
+        if pol.status in POLISH_KEPT and not stationary:
+            near = self._path_point(nlp, model, branch, pol.x, res, tol)
             if near is not None:
                 info["path_t"] = comp.PATH_T
                 return Result(**{**res.__dict__, **total, **near, "trace": tracer.rows,
                                  "solver_specific": {**res.solver_specific, "polish": info}})
-        if not stationary or not after <= eta_star:
+        # a row side is fixed only within the solve's own feasibility: eta* when it
+        # converged, acceptable_tol when it ended acceptable
+        if not stationary or not after <= (eta_star if pol.status == Status.CONVERGED else tol):
             res.solver_specific["polish"] = info
             return Result(**{**res.__dict__, **total, "trace": tracer.rows})
-        lam_g, lam_x = comp.original_multipliers(nlp, branch, pol.lam_g, pol.lam_x)
+        lam_g, lam_x = comp.original_multipliers(nlp, branch, pol.lam_g, pol.lam_x, *sides)
         return Result(**{**pol.__dict__, **total, "lam_g": lam_g, "lam_x": lam_x,
                          "trace": tracer.rows,
                          "message": f"{pol.message} (complementarity end game: "
