@@ -21,6 +21,7 @@ from robobench.nlp import INF, NLP, ProblemDef
 from robobench.problems import build_problem
 from robobench.problems.classic import HS071_F, HS071_X, eq_qp_solution
 from robobench.solvers import BadInput, Status, get_solver
+from robobench.solvers.al import end_game
 from robobench.solvers.al.inner_active import trs_dense, trs_more_sorensen, trs_sparse
 from robobench.solvers.al.model import ALModel
 
@@ -97,6 +98,38 @@ def test_acceptable_end_game_replaces_an_unverifiable_point() -> None:
     assert res.status == Status.ACCEPTABLE and "end game" in res.message
     assert_verified(res, ver)  # with its own multipliers, mapped at the tightened point
     assert nlp.comp_residual(res.x) < 1e-6
+
+
+def test_early_end_game_returns_the_tightened_point(monkeypatch: pytest.MonkeyPatch) -> None:
+    """With every outer iteration counted as struggling, the end game is tried during the
+    outer loop on mpcc-bard3, kept, and its point returned with mapped multipliers and the
+    work of both runs; the outer loop stops there, before where it converges alone."""
+    nlp = build_problem("mpcc-bard3", "product-eq")
+    plain, _ = solve(nlp, nlp.x0, comp_early=False)
+    monkeypatch.setattr(end_game, "INNER_DONE", ())
+    res, ver = solve(nlp, nlp.x0)
+    early = res.solver_specific["polish"]
+    assert 1 <= early["early_outer"] < plain.iterations
+    assert early["feas_at_try"] <= end_game.EARLY_RESIDUAL
+    assert "end game" in res.message
+    assert_verified(res, ver)
+    assert res.inner_iterations > early["polish_iterations"]  # both runs' inner work
+    assert res.f == pytest.approx(plain.f, rel=1e-6)
+
+
+def test_failed_early_end_game_tries_leave_the_al_run_unchanged() -> None:
+    """The tries run on a copy of the model: on mpcc-ralph1 with max_inner=5 three of them
+    fail (the limit is B-stationary), and the AL's iterates, iterations and point are those
+    of the run without tries; the tries are listed."""
+    nlp = build_problem("mpcc-ralph1", "product-eq")
+    plain, _ = solve(nlp, nlp.x0, max_inner=5, comp_early=False)
+    res, _ = solve(nlp, nlp.x0, max_inner=5)
+    tries = res.solver_specific["early_end_game"]
+    assert len(tries) >= 1 and all(t["polish_status"] for t in tries)
+    assert (res.iterations, res.inner_iterations) == (plain.iterations, plain.inner_iterations)
+    np.testing.assert_array_equal(res.x, plain.x)
+    np.testing.assert_array_equal(res.lam_g, plain.lam_g)
+    assert "early_end_game" not in plain.solver_specific
 
 
 # ------------------------------------------------------------------------------ random QPs

@@ -98,6 +98,16 @@ class ALModel:
         else:
             self._jpat, self._hpat = structure.jpat, structure.hpat
 
+    def spawn(self) -> ALModel:
+        """A fresh model of the same NLP with this one's bounds and row scaling, sharing the
+        pattern-only set-up but no multipliers or cached points: a side run (the early
+        complementarity end game, end_game.py) changes it without touching this one."""
+        other = ALModel(self.nlp, dense=self.dense, structure=self.structure)
+        for name in ("lbx", "ubx", "lbg", "ubg", "dg", "_jd"):
+            setattr(other, name, getattr(self, name).copy())
+        other._scaled = self._scaled
+        return other
+
     # ------------------------------------------------------------------ parameters
     def set_multipliers(self, lam: np.ndarray, mu: float) -> None:
         """New (lam, mu): cached NLP evaluations stay valid, derived quantities are redone."""

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 import time
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -23,6 +23,9 @@ from robobench.solvers.al.model import ALModel
 from robobench.solvers.al.penalty import make_rule
 from robobench.solvers.al.warm import initial_multipliers
 from robobench.solvers.base import Result, Status, Tracer
+
+if TYPE_CHECKING:
+    from robobench.solvers.al.end_game import EarlyEndGame
 
 #: consecutive outer iterations at the final tolerances without convergence before giving up
 FINAL_STALL = 20
@@ -56,9 +59,11 @@ def _accelerator(nlp: NLP, model: ALModel, opts: dict[str, Any]) -> KKTNewton | 
 
 def outer_loop(nlp: NLP, model: ALModel, x: np.ndarray, lam_g0: np.ndarray | None,
                opts: dict[str, Any], tracer: Tracer, deadline: float, omega_star: float,
-               eta_star: float, verbose: bool) -> Result:
+               eta_star: float, verbose: bool, end_game: EarlyEndGame | None = None
+               ) -> Result:
     """One run of the outer loop from x (module docstring): inner solves, Newton
-    acceleration attempts, multiplier and penalty updates, until a stop test."""
+    acceleration attempts, early complementarity end-game tries (``end_game``, end_game.py),
+    multiplier and penalty updates, until a stop test."""
     model.set_scaling(x, opts["scaling"])
     lam, warm_used = initial_multipliers(model, x, lam_g0, opts["warm"])
     sched = {k: float(opts[k]) for k in NEWTON_SCHEDULE}
@@ -161,6 +166,14 @@ def outer_loop(nlp: NLP, model: ALModel, x: np.ndarray, lam_g0: np.ndarray | Non
                       f"gradient {pg:.1e} <= {omega_star:g}"
                 break
             accel_failed_at = max(rn, pg)
+        if end_game is not None and end_game.wants(rn, st.status):
+            got = end_game(model, x, model.nlp_multipliers(x, clip=rule.lam_max)[0], rn, k,
+                           deadline)
+            if got is not None:  # the tightened problem's point, with both runs' work
+                here = {"iterations": k, "inner_iterations": counts["inner"],
+                        "cg_iterations": cg_total}
+                return got.result({key: here[key] + getattr(got.pol, key) for key in here},
+                                  tracer.rows)
         merit = max(rn / eta_star, pg / omega_star)
         if merit < best_merit:
             best_merit = merit

@@ -36,7 +36,7 @@ import scipy
 import robobench
 from robobench.nlp import NLP
 from robobench.solvers.al import complementarity as comp
-from robobench.solvers.al import structure
+from robobench.solvers.al import end_game, structure
 from robobench.solvers.al.inner import INNER_SOLVERS, preload
 from robobench.solvers.al.model import ALModel
 from robobench.solvers.al.outer import accelerates, outer_loop
@@ -50,11 +50,6 @@ preload()
 NW_MU0 = 10.0
 #: penalty increases without progress that end the large-start run (then the restart)
 LARGE_START_STALL = 3
-#: end-game statuses whose point replaces the AL's: an ``acceptable`` tightened solve (within
-#: acceptable_tol, complementarity exact) beats an AL point whose pairs are off by more than
-#: acceptable_tol, which no verifier accepts (quadruped-walk:N=10,periodic=1: max_iter at
-#: min(G, H) 1.2e-5, its tightened solve ended acceptable and was thrown away)
-POLISH_KEPT = (Status.CONVERGED, Status.ACCEPTABLE)
 
 
 class ALSolver(Solver):
@@ -106,6 +101,9 @@ class ALSolver(Solver):
                                   "transcriptions): solve the tightened problem of the "
                                   "identified branch from the AL's point "
                                   "(complementarity.py)"),
+        "comp_early": OptionSpec(bool, True, "with comp_polish: try the end game during the "
+                                 "outer loop too, once ||c - s|| <= 1e-3, on a copy of the "
+                                 "model and its own time budget (end_game.py)"),
         "kkt_newton": OptionSpec(str, "auto", "Newton acceleration on the KKT system from "
                                  "the AL's point (kkt_newton.py, ALGENCAN's); auto = on with "
                                  "inner=newton on problems without complementarity pairs",
@@ -141,6 +139,9 @@ class ALSolver(Solver):
         omega_star = float(opts["tol"])
         eta_star = float(opts["feas_tol"]) or omega_star
         verbose = bool(opts["verbose"])
+        run = end_game.Settings(opts, tracer, omega_star, eta_star, verbose, outer_loop)
+        early = end_game.EarlyEndGame(nlp, run, t0) if opts["comp_polish"] and \
+            opts["comp_early"] and comp.applies(nlp) else None
         x = model.project(np.asarray(x0, float))
         with np.errstate(over="ignore", invalid="ignore"):
             try:
@@ -148,15 +149,18 @@ class ALSolver(Solver):
                 first = {**opts, "stall_increases": min(int(opts["stall_increases"]),
                                                         LARGE_START_STALL)} if large else opts
                 res = outer_loop(nlp, model, x, lam_g0, first, tracer, deadline,
-                                  omega_star, eta_star, verbose)
+                                  omega_star, eta_star, verbose, early)
                 if res.status == Status.INFEASIBLE and large:
                     res = self._restart_small(nlp, x, lam_g0, opts, tracer, deadline,
                                               omega_star, eta_star, verbose, res)
                     model = self._restart_model
-                if opts["comp_polish"] and comp.applies(nlp) and res.status not in (
-                        Status.ERROR, Status.TIME_LIMIT):
-                    res = self._polish(nlp, model, res, opts, tracer, deadline, omega_star,
-                                       eta_star, verbose)
+                ended_early = "early_outer" in res.solver_specific.get("polish", {})
+                if opts["comp_polish"] and comp.applies(nlp) and not ended_early and \
+                        res.status not in (Status.ERROR, Status.TIME_LIMIT):
+                    res = end_game.polish(nlp, model, res, run, deadline)
+                if early is not None and early.tries:
+                    res.solver_specific["early_end_game"] = early.tries
+                end_game.renumber(tracer)
                 return res
             except (FloatingPointError, np.linalg.LinAlgError, ValueError,
                     ZeroDivisionError) as exc:
@@ -190,85 +194,3 @@ class ALSolver(Solver):
         info = {**res.solver_specific, "restart": f"mu0 = {NW_MU0:g} after: {first.message}"}
         return Result(**{**res.__dict__, **total, "trace": tracer.rows,
                          "solver_specific": info})
-
-    def _polish(self, nlp: NLP, model: ALModel, res: Result, opts: dict[str, Any],
-                tracer: Tracer, deadline: float, omega_star: float, eta_star: float,
-                verbose: bool) -> Result:
-        """Complementarity end game (complementarity.py): the tightened problem of the
-        branch identified at ``res.x``, solved by the same outer loop from there; its
-        solution replaces ``res`` when it converged or ended acceptable (POLISH_KEPT), is
-        strongly stationary and has ``min(G, H)`` within that solve's own feasibility. It runs only
-        when some pair is farther than ``acceptable_tol`` from complementarity: below that
-        the tightened problem costs more outer iterations than it buys (arm-two-walls N =
-        50: 270 inner iterations to go from 5e-8 to 4e-10, then not converged)."""
-        G, H = comp.side_values(nlp, model, res.x)
-        before = comp.comp_residual(G, H)
-        if before <= float(opts["acceptable_tol"]):  # pairs already within 1e-6: keep
-            return res
-        branch = comp.identify(G, H)
-        popts = {**opts, "scaling": "none", "warm": "primal-dual"}
-        with comp.Tightened(nlp, model, branch):
-            x0 = model.project(res.x)
-            start = model.residual_norm_unscaled(x0)
-            if not start <= comp.START_RESIDUAL:  # the identification moved the point far
-                res.solver_specific["polish"] = {"comp_residual_before": before,
-                                                 "skipped": f"start residual {start:.1e}"}
-                return res
-            pol = outer_loop(nlp, model, x0, res.lam_g, popts, tracer, deadline,
-                              omega_star, eta_star, verbose)
-        for i, row in enumerate(tracer.rows):  # one numbering over both runs
-            row["iteration"] = i
-        sides = comp.side_values(nlp, model, pol.x)
-        after = comp.comp_residual(*sides)
-        info = {"comp_residual_before": before, "comp_residual_after": after,
-                "polish_status": pol.status.value, "polish_iterations": pol.iterations,
-                "biactive": int(np.count_nonzero(branch.fix_G & branch.fix_H))}
-        total = {"iterations": res.iterations + pol.iterations,
-                 "inner_iterations": res.inner_iterations + pol.inner_iterations,
-                 "cg_iterations": res.cg_iterations + pol.cg_iterations}
-        tol = float(opts["acceptable_tol"])
-        stationary = pol.status in POLISH_KEPT and comp.strongly_stationary(
-            nlp, branch, pol.lam_g, pol.lam_x, tol)
-        info["strongly_stationary"] = bool(stationary)
-        if pol.status in POLISH_KEPT and not stationary:
-            near = self._path_point(nlp, model, branch, pol.x, res, tol)
-            if near is not None:
-                info["path_t"] = comp.PATH_T
-                return Result(**{**res.__dict__, **total, **near, "trace": tracer.rows,
-                                 "solver_specific": {**res.solver_specific, "polish": info}})
-        # a row side is fixed only within the solve's own feasibility: eta* when it
-        # converged, acceptable_tol when it ended acceptable
-        if not stationary or not after <= (eta_star if pol.status == Status.CONVERGED else tol):
-            res.solver_specific["polish"] = info
-            return Result(**{**res.__dict__, **total, "trace": tracer.rows})
-        lam_g, lam_x = comp.original_multipliers(nlp, branch, pol.lam_g, pol.lam_x, *sides)
-        return Result(**{**pol.__dict__, **total, "lam_g": lam_g, "lam_x": lam_x,
-                         "trace": tracer.rows,
-                         "message": f"{pol.message} (complementarity end game: "
-                                    f"min(G, H) {before:.1e} -> {after:.1e})",
-                         "solver_specific": {**pol.solver_specific, "polish": info}})
-
-    @staticmethod
-    def _path_point(nlp: NLP, model: ALModel, branch: comp.Branch, x_lim: np.ndarray,
-                    res: Result, tol: float) -> dict[str, Any] | None:
-        """complementarity.path_point, kept only if the product transcription's KKT
-        residuals there (one counted gradient and Jacobian) are within ``tol``."""
-        got = comp.path_point(nlp, branch, x_lim, res.x, res.lam_g)
-        if got is None:
-            return None
-        x, lam_g, _ = got
-        x = model.project(x)
-        gf, J, _ = model.derivatives(x)
-        g = model.constraint_values(x) / model.dg
-        viol = np.maximum(nlp.lbg - g, g - nlp.ubg).max(initial=0.0)
-        r = gf + (J.T @ (lam_g / model.dg) if nlp.m else 0.0)
-        lam_x = model.pg_vector(x, r) - r  # the part the box absorbs, as in nlp_multipliers
-        stat = float(np.abs(r + lam_x).max(initial=0.0))
-        if not (viol <= tol and stat <= tol):
-            return None
-        return {"x": x, "lam_g": lam_g, "lam_x": lam_x, "f": model.f_value(x),
-                "status": Status.ACCEPTABLE,
-                "message": f"acceptable: the limit of the AL path is only B-stationary (no "
-                           f"KKT multipliers of the product rows); returned its point at "
-                           f"min(G, H) ~ {comp.PATH_T:g}: ||g viol|| {viol:.1e}, "
-                           f"stationarity {stat:.1e}"}
