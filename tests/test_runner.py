@@ -37,6 +37,16 @@ def test_good_run_is_verified_and_stored(tmp_path):
     assert (df["n_grad"] > 0).all() and (df["verify_time"] > 0).all()
 
 
+def test_each_run_is_stored_as_it_finishes(tmp_path):
+    """A finished run is on disk before the next one starts (one worker): a study stopped
+    midway keeps what it finished (the batch used to be stored only once all of it ended)."""
+    store = Store(tmp_path)
+    stored_at_start: list[int] = []
+    execute_plan([spec("test-good", s) for s in range(3)], store,
+                 on_start=lambda job: stored_at_start.append(len(store.runs())))
+    assert stored_at_start == [0, 1, 2]
+
+
 FAULTS = {
     "test-segfault": ("error", "SIGSEGV"),
     "test-hang": ("time_limit", "wall-clock limit"),

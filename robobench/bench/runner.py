@@ -14,6 +14,7 @@ n_comp, f_best), so that every report filter sees it.
 
 from __future__ import annotations
 
+import itertools
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
@@ -176,7 +177,9 @@ def execute_plan(todo: list[RunSpec], store: Store, jobs: int = 1,
         else:
             results = run_isolated(batch, jobs, memory_mb, on_start=on_start)
         unbuilt = [j for j in items if not isinstance(j, Job)]
-        for payload in [*unbuilt, *results]:
+        # chained, not unpacked into a list: a list would wait for the whole batch, and a
+        # study stopped midway (killed, out of time) would lose every run it had finished
+        for payload in itertools.chain(unbuilt, results):
             row = payload["row"]
             meta = built[(row["problem"], row["formulation"])].meta or {}
             for k, v in meta.items():
