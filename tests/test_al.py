@@ -100,6 +100,23 @@ def test_acceptable_end_game_replaces_an_unverifiable_point() -> None:
     assert nlp.comp_residual(res.x) < 1e-6
 
 
+def test_acceptable_needs_the_nlps_own_rows_within_tolerance() -> None:
+    """A steep row (Jacobian ~ 1e6) is scaled by ~1e-6: stopped after 4 outer iterations, al
+    is within acceptable_tol on the scaled row (1.6e-7) but 0.32 away on the NLP's own, so the
+    run is max_iter, not acceptable (it used to say acceptable)."""
+    x = ca.SX.sym("x", 2)
+    nlp = NLP(ProblemDef(name="steep", family="test", x=x,
+                         f=(x[0] - 2) ** 2 + (x[1] - 1) ** 2 + x[0] ** 4,
+                         g=1e6 * (x[0] * x[1] - 1), lbg=np.zeros(1), ubg=np.zeros(1),
+                         lbx=-INF * np.ones(2), ubx=INF * np.ones(2), x0=np.array([2.0, 2.0])))
+    res, ver = solve(nlp, nlp.x0, max_iter=4, kkt_newton="off")
+    assert abs(float(nlp.g(res.x)[0])) > 1e-2
+    assert res.status == Status.MAX_ITER, res.message
+    assert not ver.verified
+    done, done_ver = solve(nlp, nlp.x0, kkt_newton="off")
+    assert_verified(done, done_ver)
+
+
 def test_early_end_game_returns_the_tightened_point(monkeypatch: pytest.MonkeyPatch) -> None:
     """With every outer iteration counted as struggling, the end game is tried during the
     outer loop on mpcc-bard3, kept, and its point returned with mapped multipliers and the

@@ -226,6 +226,9 @@ class EarlyEndGame:
             return None
         now = time.perf_counter()
         budget = min(deadline, now + max(EARLY_MIN_TIME, EARLY_TIME_SHARE * (now - self.t0)))
+        # the copy keeps the AL's row scaling: on the NLP's own rows the tightened solves
+        # were slower (quadruped-walk:N=10,periodic=1 seeds 7, 9, 11: 245 s instead of 223 s,
+        # 177 s instead of 148 s, no verdict changed)
         got = solve_tightened(self.nlp, model.spawn(), x, lam_g, sides, self.run, budget)
         if isinstance(got, str):  # cheap (one evaluation of g): not counted as a try
             return None

@@ -342,6 +342,16 @@ class ALModel:
         r = self.residual(x)
         return float(np.abs(r / self.dg).max()) if r.size else 0.0
 
+    def violation_unscaled(self, x: np.ndarray) -> float:
+        """max over rows of the distance of c(x) to the model's bounds, row scaling undone:
+        the violation of the NLP's own rows (with the TNLP's bounds inside the end game),
+        independent of the multipliers, unlike :meth:`residual_norm_unscaled`."""
+        c = self._point(x).c
+        if not c.size:
+            return 0.0
+        v = np.maximum(self.lbg - c, c - self.ubg) / self.dg
+        return float(max(v.max(), 0.0))
+
     def constraint_values(self, x: np.ndarray) -> np.ndarray:
         return self._point(x).c
 

@@ -223,7 +223,12 @@ def outer_loop(nlp: NLP, model: ALModel, x: np.ndarray, lam_g0: np.ndarray | Non
         fx = model.f_value(x)
     else:
         x, lam_g, lam_x, rn, pg, fx = best
-    if status in (Status.MAX_ITER, Status.INFEASIBLE) and rn <= acc and pg <= acc:
+    # within acceptable_tol on the NLP's own rows too, as convergence is: with row scaling
+    # the scaled residual can be ten times smaller (quadruped-walk:N=10,periodic=1, random
+    # starts 7, 9, 11: tightened solves 'acceptable' at 1.4e-7 to 3.7e-7, unscaled 1.2e-6
+    # to 3.4e-6, which the verifier rejects)
+    if status in (Status.MAX_ITER, Status.INFEASIBLE) and rn <= acc and pg <= acc and \
+            model.violation_unscaled(x) <= acc:
         why = f"{why}; within acceptable_tol: ||c-s|| {rn:.1e}, projected gradient {pg:.1e}"
         status = Status.ACCEPTABLE
     message = f"{status.value}: {why}; {counts['outer']} outer / {counts['inner']} inner"
