@@ -84,3 +84,16 @@ def test_millimetre_hops_are_lift_offs_but_no_gait_class() -> None:
     m = gait.gait_metrics(T, h, xy, f, mu=0.7)
     assert m["lift_offs"] == [1, 1, 1, 1] and m["gait_class"] == "none"
     assert not m["steps_ok"] and not m["gait_ok"] and m["footfall_order"] == ""
+
+
+def test_a_swing_wrapping_round_a_gait_cycle_is_one_lift_off() -> None:
+    """On a gait cycle (periodic) LF's swing from 0.95 s to the end and from 0 to 0.05 s is one
+    lift-off; on a walk from rest it is two."""
+    h, xy, f = _trot()
+    wrap = (T < 0.05) | (T > 0.95)
+    h[wrap, 0] = 0.03
+    f[wrap, 0, 2] = 0.0
+    assert gait.gait_metrics(T, h, xy, f, mu=0.7)["lift_offs"] == [3, 1, 1, 1]
+    m = gait.gait_metrics(T, h, xy, f, mu=0.7, periodic=True)
+    assert m["lift_offs"] == [2, 1, 1, 1]
+    assert len(m["swings"]["LF"]) == 3  # the parts stay on [0, T]

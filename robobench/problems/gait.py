@@ -8,8 +8,9 @@ with the problem's layout and the CasADi kinematics (no solver).
 Vocabulary (per foot; forces in body weights m g, lengths in m):
 
 - *stance* point: foot height <= STANCE_HEIGHT (1 mm); *swing* otherwise. A *lift-off* is a
-  maximal run of swing points; its *clearance* is the largest height in it (dense samples
-  included). *Duty factor*: share of the points in stance.
+  maximal run of swing points (on a gait cycle, ``periodic=1``, a run at the first point and
+  one at the last are one lift-off); its *clearance* is the largest height in it (dense
+  samples included). *Duty factor*: share of the points in stance.
 - *slip*: within a stance run, the largest horizontal distance of the foot from where the run
   began (points and the dense samples between them).
 - *penetration*: the deepest foot below the ground, at the points (``penetration``, where the
@@ -88,12 +89,15 @@ def classify(swings: dict[str, list[tuple[float, float]]]) -> str:
 
 
 def gait_metrics(t: np.ndarray, height: np.ndarray, xy: np.ndarray, force: np.ndarray,
-                 mu: float, dense: dict[str, np.ndarray] | None = None) -> dict[str, Any]:
+                 mu: float, dense: dict[str, np.ndarray] | None = None,
+                 periodic: bool = False) -> dict[str, Any]:
     """Gait metrics from the feet at the points.
 
     ``t`` (P,), ``height`` (P, 4), ``xy`` (P, 4, 2), ``force`` (P, 4, 3) in body weights, legs
     in LEGS order; ``dense`` optionally holds ``t`` (M,), ``height`` (M, 4), ``xy`` (M, 4, 2)
-    sampled between the points. Returns a JSON-able dict (see the module docstring).
+    sampled between the points. ``periodic``: the points are one gait cycle, so a swing at
+    both the first and the last point is one lift-off that wraps round the cycle's end (its two
+    parts stay apart in ``swings``, on [0, T]). Returns a JSON-able dict (module docstring).
     """
     t = np.asarray(t, float)
     height, xy, force = (np.asarray(a, float) for a in (height, xy, force))
@@ -126,7 +130,8 @@ def gait_metrics(t: np.ndarray, height: np.ndarray, xy: np.ndarray, force: np.nd
             if top >= GAIT_CLEARANCE:  # a step; hops of a few mm do not make a gait class
                 swings[leg].append((float(t[a]), float(t[b])))
         slip.append(s_leg)
-        lifts.append(len(sw))
+        wraps = periodic and len(sw) >= 2 and sw[0][0] == 0 and sw[-1][1] == len(t) - 1
+        lifts.append(len(sw) - int(wraps))
         clearance.append(clear)
         duty.append(float(stance[:, i].mean()))
         first_lift.append(swings[leg][0][0] if swings[leg] else np.inf)
@@ -193,7 +198,8 @@ def metrics_from_solution(definition: Any, x: Any, solved: bool = True) -> dict[
     fa = feet_along(definition, np.asarray(x, float))
     mu = float(definition.info["locomotion"]["mu"])
     out = gait_metrics(fa["t"], fa["height"], fa["xy"], fa["force"], mu,
-                       {k: fa["dense"][k] for k in ("t", "height", "xy")})
+                       {k: fa["dense"][k] for k in ("t", "height", "xy")},
+                       periodic=bool(definition.info["locomotion"].get("periodic")))
     out.update(defect=fa["defect"], coupling=fa["coupling"],
                joint_violation=fa["joint_violation"])
     out["gait"] = is_gait(out, solved)
