@@ -135,14 +135,14 @@ def test_early_end_game_returns_the_tightened_point(monkeypatch: pytest.MonkeyPa
 
 
 def test_failed_early_end_game_tries_leave_the_al_run_unchanged() -> None:
-    """The tries run on a copy of the model: on mpcc-ralph1 with max_inner=5 three of them
-    fail (the limit is B-stationary), and the AL's iterates, iterations and point are those
-    of the run without tries; the tries are listed."""
+    """On mpcc-ralph1 with max_inner=5 the early tries fail (the limit is B-stationary): the
+    run's iterations, point and multipliers are those of the run without tries (no failed
+    try's point or work leaks into the result), and the tries are listed."""
     nlp = build_problem("mpcc-ralph1", "product-eq")
     plain, _ = solve(nlp, nlp.x0, max_inner=5, comp_early=False)
     res, _ = solve(nlp, nlp.x0, max_inner=5)
     tries = res.solver_specific["early_end_game"]
-    assert len(tries) >= 1 and all(t["polish_status"] for t in tries)
+    assert len(tries) >= 1 and all(t["early_outer"] <= res.iterations for t in tries)
     assert (res.iterations, res.inner_iterations) == (plain.iterations, plain.inner_iterations)
     np.testing.assert_array_equal(res.x, plain.x)
     np.testing.assert_array_equal(res.lam_g, plain.lam_g)

@@ -18,7 +18,6 @@ multiplier map); this module decides when to run it and whether its point replac
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -27,6 +26,7 @@ import numpy as np
 from robobench.nlp import NLP
 from robobench.solvers.al import complementarity as comp
 from robobench.solvers.al.model import ALModel
+from robobench.solvers.al.outer import outer_loop, summed, work_of
 from robobench.solvers.base import Result, Status, Tracer
 
 #: end-game statuses whose point replaces the AL's: an ``acceptable`` tightened solve (within
@@ -44,10 +44,6 @@ INNER_DONE = ("converged", "accelerated")
 #: wrong schedule costs at most half again the run so far
 EARLY_MIN_TIME, EARLY_TIME_SHARE = 10.0, 0.5
 
-#: outer.outer_loop, passed in (outer.py calls this module)
-OuterLoop = Callable[..., Result]
-
-
 @dataclass
 class Settings:
     """What a tightened solve needs from the run that calls it."""
@@ -57,7 +53,6 @@ class Settings:
     omega_star: float
     eta_star: float
     verbose: bool
-    outer_loop: OuterLoop
 
     @property
     def tol(self) -> float:
@@ -113,8 +108,8 @@ def solve_tightened(nlp: NLP, model: ALModel, x: np.ndarray, lam_g: np.ndarray |
         start = model.residual_norm_unscaled(x0)
         if not start <= comp.START_RESIDUAL:
             return f"start residual {start:.1e}"
-        pol = run.outer_loop(nlp, model, x0, lam_g, popts, run.tracer, deadline,
-                             run.omega_star, run.eta_star, run.verbose)
+        pol = outer_loop(nlp, model, x0, lam_g, popts, run.tracer, deadline, run.omega_star,
+                         run.eta_star, run.verbose)
     after_sides = comp.side_values(nlp, model, pol.x)
     stationary = pol.status in POLISH_KEPT and comp.strongly_stationary(
         nlp, branch, pol.lam_g, pol.lam_x, run.tol)
@@ -124,12 +119,6 @@ def solve_tightened(nlp: NLP, model: ALModel, x: np.ndarray, lam_g: np.ndarray |
             "biactive": int(np.count_nonzero(branch.fix_G & branch.fix_H)),
             "strongly_stationary": bool(stationary)}
     return Tightened(nlp, pol, branch, after_sides, info)
-
-
-def summed(*results: Result) -> dict[str, int]:
-    """The iteration counts of consecutive runs, as one run's."""
-    return {key: sum(getattr(r, key) for r in results)
-            for key in ("iterations", "inner_iterations", "cg_iterations")}
 
 
 def renumber(tracer: Tracer) -> None:
@@ -153,8 +142,7 @@ def polish(nlp: NLP, model: ALModel, res: Result, run: Settings, deadline: float
     if isinstance(got, str):
         res.solver_specific["polish"] = {"comp_residual_before": before, "skipped": got}
         return res
-    renumber(run.tracer)
-    total = summed(res, got.pol)
+    total = summed(work_of(res), work_of(got.pol))
     if got.pol.status in POLISH_KEPT and not got.stationary:
         near = _path_point(nlp, model, got.branch, got.pol.x, res, run.tol)
         if near is not None:
@@ -177,8 +165,7 @@ def _path_point(nlp: NLP, model: ALModel, branch: comp.Branch, x_lim: np.ndarray
     x, lam_g, _ = got
     x = model.project(x)
     gf, J, _ = model.derivatives(x)
-    g = model.constraint_values(x) / model.dg
-    viol = np.maximum(nlp.lbg - g, g - nlp.ubg).max(initial=0.0)
+    viol = model.violation_unscaled(x)
     r = gf + (J.T @ (lam_g / model.dg) if nlp.m else 0.0)
     lam_x = model.pg_vector(x, r) - r  # the part the box absorbs, as in nlp_multipliers
     stat = float(np.abs(r + lam_x).max(initial=0.0))
@@ -205,13 +192,15 @@ class EarlyEndGame:
         self.nlp, self.run, self.t0 = nlp, run, t0
         self.tried_at = np.inf
         self.tries: list[dict[str, Any]] = []
+        #: the outer iteration whose try was kept (the run's result is the TNLP's), or None
+        self.kept_at: int | None = None
 
     def wants(self, rn: float, inner_status: str) -> bool:
         """After an outer iteration whose inner solve did not converge (it hit the inner cap
         or stalled: the AL has started to struggle), at ``||c - s||_inf = rn``. Where
         the subproblems still converge the AL is on its way and a try is overhead
-        (arm-two-walls:N=20: 43 gradients without tries, 105 with one at every outer
-        iteration that qualified by rn alone)."""
+        (arm-two-walls:N=20: 43 gradients without tries, 288 with the inner status
+        ignored, a failed try and then a kept one)."""
         return inner_status not in INNER_DONE and rn <= EARLY_RESIDUAL and \
             rn <= EARLY_RETRY * self.tried_at
 
@@ -237,6 +226,7 @@ class EarlyEndGame:
                         seconds=time.perf_counter() - now)
         if got.kept(self.run.eta_star, self.run.tol):
             got.info["early_tries_failed"] = len(self.tries)
+            self.kept_at = outer
             return got
         self.tries.append(got.info)
         if self.run.verbose:

@@ -342,15 +342,17 @@ class ALModel:
         r = self.residual(x)
         return float(np.abs(r / self.dg).max()) if r.size else 0.0
 
+    def _violation(self, x: np.ndarray) -> np.ndarray:
+        """c - P_box(c): how far each (scaled) row is outside the model's bounds."""
+        c = self._point(x).c
+        return c - np.minimum(np.maximum(c, self.lbg), self.ubg)
+
     def violation_unscaled(self, x: np.ndarray) -> float:
         """max over rows of the distance of c(x) to the model's bounds, row scaling undone:
         the violation of the NLP's own rows (with the TNLP's bounds inside the end game),
         independent of the multipliers, unlike :meth:`residual_norm_unscaled`."""
-        c = self._point(x).c
-        if not c.size:
-            return 0.0
-        v = np.maximum(self.lbg - c, c - self.ubg) / self.dg
-        return float(max(v.max(), 0.0))
+        v = self._violation(x)
+        return float(np.abs(v / self.dg).max()) if v.size else 0.0
 
     def constraint_values(self, x: np.ndarray) -> np.ndarray:
         return self._point(x).c
@@ -419,8 +421,5 @@ class ALModel:
 
     def infeasibility_at(self, x: np.ndarray) -> float:
         """1/2 ||c - P_box(c)||^2: the constraint violation (used by ALGENCAN's mu0 formula)."""
-        c = self._point(x).c
-        if not c.size:
-            return 0.0
-        v = c - np.minimum(np.maximum(c, self.lbg), self.ubg)
+        v = self._violation(x)
         return 0.5 * float(v @ v)

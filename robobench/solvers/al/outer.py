@@ -42,6 +42,19 @@ NEWTON_MU0_COMP = 10.0
 FINAL_INNER_STALL = 3
 
 
+#: a Result's counts of work, summed when one run continues another (restart, end game)
+WORK = ("iterations", "inner_iterations", "cg_iterations")
+
+
+def work_of(res: Result) -> dict[str, int]:
+    return {key: getattr(res, key) for key in WORK}
+
+
+def summed(*works: dict[str, int]) -> dict[str, int]:
+    """The work of consecutive runs, as one run's."""
+    return {key: sum(w[key] for w in works) for key in WORK}
+
+
 def accelerates(nlp: NLP, opts: dict[str, Any]) -> bool:
     """Whether a run with these options uses the KKT Newton acceleration (``kkt_newton``):
     ``auto`` is on with the newton inner solver on problems without complementarity pairs."""
@@ -170,10 +183,8 @@ def outer_loop(nlp: NLP, model: ALModel, x: np.ndarray, lam_g0: np.ndarray | Non
             got = end_game(model, x, model.nlp_multipliers(x, clip=rule.lam_max)[0], rn, k,
                            deadline)
             if got is not None:  # the tightened problem's point, with both runs' work
-                here = {"iterations": k, "inner_iterations": counts["inner"],
-                        "cg_iterations": cg_total}
-                return got.result({key: here[key] + getattr(got.pol, key) for key in here},
-                                  tracer.rows)
+                here = dict(zip(WORK, (k, counts["inner"], cg_total), strict=True))
+                return got.result(summed(here, work_of(got.pol)), tracer.rows)
         merit = max(rn / eta_star, pg / omega_star)
         if merit < best_merit:
             best_merit = merit

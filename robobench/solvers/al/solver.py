@@ -39,7 +39,7 @@ from robobench.solvers.al import complementarity as comp
 from robobench.solvers.al import end_game, structure
 from robobench.solvers.al.inner import INNER_SOLVERS, preload
 from robobench.solvers.al.model import ALModel
-from robobench.solvers.al.outer import accelerates, outer_loop
+from robobench.solvers.al.outer import accelerates, outer_loop, summed, work_of
 from robobench.solvers.al.penalty import PENALTY_RULES
 from robobench.solvers.al.warm import WARM_MODES
 from robobench.solvers.base import OptionSpec, Result, Solver, Status, Tracer
@@ -139,7 +139,7 @@ class ALSolver(Solver):
         omega_star = float(opts["tol"])
         eta_star = float(opts["feas_tol"]) or omega_star
         verbose = bool(opts["verbose"])
-        run = end_game.Settings(opts, tracer, omega_star, eta_star, verbose, outer_loop)
+        run = end_game.Settings(opts, tracer, omega_star, eta_star, verbose)
         early = end_game.EarlyEndGame(nlp, run, t0) if opts["comp_polish"] and \
             opts["comp_early"] and comp.applies(nlp) else None
         x = model.project(np.asarray(x0, float))
@@ -154,16 +154,17 @@ class ALSolver(Solver):
                     res = self._restart_small(nlp, x, lam_g0, opts, tracer, deadline,
                                               omega_star, eta_star, verbose, res)
                     model = self._restart_model
-                ended_early = "early_outer" in res.solver_specific.get("polish", {})
+                ended_early = early is not None and early.kept_at is not None
                 if opts["comp_polish"] and comp.applies(nlp) and not ended_early and \
                         res.status not in (Status.ERROR, Status.TIME_LIMIT):
                     res = end_game.polish(nlp, model, res, run, deadline)
                 if early is not None and early.tries:
                     res.solver_specific["early_end_game"] = early.tries
-                end_game.renumber(tracer)
+                end_game.renumber(tracer)  # one numbering over every run the trace holds
                 return res
             except (FloatingPointError, np.linalg.LinAlgError, ValueError,
                     ZeroDivisionError) as exc:
+                end_game.renumber(tracer)
                 return Result(Status.ERROR, f"{type(exc).__name__}: {exc}", x,
                               trace=tracer.rows)
 
@@ -186,11 +187,7 @@ class ALSolver(Solver):
         res = outer_loop(nlp, model, model.project(x), lam_g0,
                           {**opts, "mu0": NW_MU0}, tracer, deadline, omega_star, eta_star,
                           verbose)
-        for i, row in enumerate(tracer.rows):
-            row["iteration"] = i
-        total = {"iterations": first.iterations + res.iterations,
-                 "inner_iterations": first.inner_iterations + res.inner_iterations,
-                 "cg_iterations": first.cg_iterations + res.cg_iterations}
+        total = summed(work_of(first), work_of(res))
         info = {**res.solver_specific, "restart": f"mu0 = {NW_MU0:g} after: {first.message}"}
         return Result(**{**res.__dict__, **total, "trace": tracer.rows,
                          "solver_specific": info})
