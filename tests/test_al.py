@@ -602,6 +602,33 @@ def test_augmented_system_inertia_and_step(mu: float) -> None:
     assert np.all(d[~free] == 0.0)
 
 
+def test_newton_step_models_the_rows_it_switches_on(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Rows inactive at x whose kink the Newton step crosses (x_i <= 0 from x_i = -1e-3,
+    pulled to 1) enter the step's model (inner_newton ``_across_kinks``): the first step is
+    the subproblem's minimiser, taken in full. With the rows left out of the model the step
+    jumps to x = 1, where phi has risen by mu/2 per row, and the search halves it about ten
+    times."""
+    from robobench.solvers.al import inner_newton
+
+    n, m = 200, 100  # sparse model: the augmented system
+    x = ca.SX.sym("x", n)
+    nlp = NLP(ProblemDef(name="kinks", family="test", x=x,
+                         f=0.5 * ca.sumsqr(x - 1) + 0.1 * ca.sumsqr(x[1:] - x[:-1]),
+                         g=x[:m], lbg=-INF * np.ones(m), ubg=np.zeros(m),
+                         lbx=-INF * np.ones(n), ubx=INF * np.ones(n),
+                         x0=-1e-3 * np.ones(n)))
+    assert not ALModel(nlp).dense
+    res, ver = solve(nlp, nlp.x0)
+    assert_verified(res, ver)
+    assert res.solver_specific["kink_rows"] == m
+    assert res.inner_iterations == 1 and res.counters["n_f"] <= 5
+    monkeypatch.setattr(inner_newton.NewtonInner, "KINK_ROUNDS", 0)
+    plain, ver = solve(nlp, nlp.x0)
+    assert_verified(plain, ver)
+    assert plain.solver_specific["kink_rows"] == 0
+    assert plain.counters["n_f"] >= 4 * res.counters["n_f"]
+
+
 def test_newton_inner_sparse_run_is_quiet_and_factorizes(capfd: pytest.CaptureFixture) -> None:
     """A sparse contact instance with the default inner solver: verified, one numeric
     factorization (or a few, with inertia corrections) per inner iteration, and nothing on

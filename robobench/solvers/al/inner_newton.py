@@ -54,6 +54,8 @@ class NewtonInner(InnerSolver):
     LM_CUTS, LM_UP = 3, 10.0
     #: regularization of the "unregularized" factorization (augmented.py ``solve``)
     DELTA_TINY = 1e-9
+    #: active-set rounds that add the rows a step would switch on (``_across_kinks``)
+    KINK_ROUNDS = 5
     #: a trial whose predicted decrease is below this many round-off units of phi is judged
     #: by the projected gradient: backtracking further only spends evaluations on noise
     NOISE_FACTOR = 100.0
@@ -78,6 +80,8 @@ class NewtonInner(InnerSolver):
         self.factorizations = 0
         self.regularized = 0
         self.soc_steps = 0
+        #: rows added to a step's model by ``_across_kinks``
+        self.kink_rows = 0
         #: Levenberg-Marquardt floor of the regularization, raised when the search has to
         #: cut the step hard and lowered when full steps pass
         self.lm = 0.0
@@ -125,7 +129,8 @@ class NewtonInner(InnerSolver):
                     shift = None if delta else \
                         np.concatenate([free * self.DELTA_TINY, np.zeros(model.m)])
                     self._solve = partial(self._sparse_solve, K, shift, free, active)
-                    return self._solve(-g, np.zeros(model.m))
+                    d = self._solve(-g, np.zeros(model.m))
+                    return self._across_kinks(x, g, d, hv, jv, free, active, delta, shift)
             return None
         idx = np.flatnonzero(free)
         if idx.size == 0:
@@ -154,6 +159,53 @@ class NewtonInner(InnerSolver):
                     return d
         self._solve = None
         return None
+
+    def _across_kinks(self, x: np.ndarray, g: np.ndarray, d: np.ndarray, hv: np.ndarray,
+                      jv: np.ndarray, free: np.ndarray, active: np.ndarray, delta: float,
+                      shift: np.ndarray | None) -> np.ndarray:
+        """The Newton step with the rows it would switch on in its model (``KINK_ROUNDS``
+        primal-dual active-set rounds on the augmented system).
+
+        phi is piecewise: an inequality row whose slack is inside its bounds contributes a
+        constant, and once ``c - lam/mu`` crosses a bound (the magic step's kink) it
+        contributes ``mu/2 (c - b)^2 - lam (c - b)``. The generalized Hessian at x sees only
+        the rows active at x, so a step that pushes inactive rows across their kinks is
+        trusted where phi rises steeply: on quadruped-walk (N = 20, mu = 1e5) the full step
+        raised phi by 1.5 although the model predicted a decrease of 0.05, all of it from
+        86 friction rows of swing feet (|f_t| <= f_n with f_n ~ 0, pinched) switching on;
+        the search then halved the step 23 times and raised the Levenberg-Marquardt floor
+        to 1e3-1e6 for the rest of the solve (docs/al.md section 3). A row whose linearized
+        value ``c + J d`` crosses its kink enters the model as ``mu/2 (J_i d - tau_i)^2``
+        with ``tau_i = b_i + lam_i/mu - c_i`` (its active piece, exact for the linearized
+        row): in the augmented system the row turns active with right-hand side ``tau_i``.
+        Rows only join (no cycling); the inertia cannot change (the added terms are
+        positive semidefinite), so the regularization ``delta`` stays."""
+        model = self.model
+        if not self.KINK_ROUNDS or not model.m or self._aug is None:
+            return d
+        c = model.constraint_values(x)
+        kink = model.lam / model.mu
+        tau = np.zeros(model.m)
+        for _ in range(self.KINK_ROUNDS):
+            t = c + model.jac_times(x, d) - kink
+            low, high = t <= model.lbg, t >= model.ubg
+            on = ~active & (low | high)
+            if not on.any():
+                break
+            tau[on] = np.where(low, model.lbg, model.ubg)[on] + kink[on] - c[on]
+            grown = active | on
+            K = self._aug.matrix(hv, jv, free, grown, model.mu, delta or self.DELTA_TINY)
+            self.factorizations += 1
+            if not self._aug.factorize(K):  # not expected (see above): the step without
+                K = self._aug.matrix(hv, jv, free, active, model.mu,
+                                     delta or self.DELTA_TINY)
+                self._aug.factorize(K)
+                break
+            active = grown
+            self.kink_rows += int(on.sum())
+            self._solve = partial(self._sparse_solve, K, shift, free, active)
+            d = self._solve(-g, tau)
+        return d
 
     def _sparse_solve(self, K: object, shift: np.ndarray | None, free: np.ndarray,
                       active: np.ndarray, bx: np.ndarray, bc: np.ndarray) -> np.ndarray:
