@@ -250,6 +250,26 @@ def test_the_wall_clock_limit_interrupts_a_real_casadi_build():
     assert b.meta == {"family": "traj"}
 
 
+def test_a_timeout_raised_in_a_finalizer_is_not_handed_to_the_unraisable_hook(monkeypatch):
+    """A ConstructionTimeout raised inside a __del__ during a build goes to
+    sys.unraisablehook; the repeating alarm raises it again where it propagates, so the limits
+    drop it there (the next alarm interrupted pytest's hook once and failed a test), and hand
+    every other unraisable exception on."""
+    import sys
+    import types
+
+    from robobench.bench.construction import ConstructionTimeout, construction_limits
+
+    seen = []
+    monkeypatch.setattr(sys, "unraisablehook", seen.append)
+    with construction_limits(60.0, 0):
+        sys.unraisablehook(types.SimpleNamespace(exc_value=ConstructionTimeout("late")))
+        other = types.SimpleNamespace(exc_value=ValueError("a finalizer's own"))
+        sys.unraisablehook(other)
+    assert seen == [other]
+    assert sys.unraisablehook == seen.append  # restored
+
+
 def test_a_timeout_that_surfaces_as_another_exception_is_still_a_time_limit(
         temporary_problem):
     """A wrapper that swallows the alarm's exception and raises its own (CasADi's bare

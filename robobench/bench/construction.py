@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import resource
 import signal
+import sys
 import threading
 import time
 from collections.abc import Iterator
@@ -78,6 +79,17 @@ def construction_limits(seconds: float, memory_mb: int) -> Iterator[None]:
                                           f"limit of {seconds:g} s")
 
         old_handler = signal.signal(signal.SIGALRM, on_alarm)
+        # a timeout raised inside a finalizer (a CasADi object's __del__ during the build)
+        # cannot propagate and goes to sys.unraisablehook; the repeating alarm raises it
+        # again where it can, so it is dropped here rather than handed on: the next alarm
+        # could interrupt the hook it was handed to (pytest's failed a test that way)
+        old_hook = sys.unraisablehook
+
+        def quiet_timeouts(unraisable: Any) -> None:
+            if not isinstance(unraisable.exc_value, ConstructionTimeout):
+                old_hook(unraisable)
+
+        sys.unraisablehook = quiet_timeouts
         # the alarm repeats until the timeout gets through: CasADi's wrappers have bare
         # `except:` clauses (DM_from_array) that swallow one raised inside them
         signal.setitimer(signal.ITIMER_REAL, seconds, ALARM_REPEAT)
@@ -107,6 +119,7 @@ def construction_limits(seconds: float, memory_mb: int) -> Iterator[None]:
         if use_alarm:
             signal.setitimer(signal.ITIMER_REAL, 0)
             signal.signal(signal.SIGALRM, old_handler)
+            sys.unraisablehook = old_hook
 
 
 #: seconds each problem id's definition took (built by plan() for its run keys, under the limit)
