@@ -174,7 +174,7 @@ class NewtonInner(InnerSolver):
         raised phi by 1.5 although the model predicted a decrease of 0.05, all of it from
         86 friction rows of swing feet (|f_t| <= f_n with f_n ~ 0, pinched) switching on;
         the search then halved the step 23 times and raised the Levenberg-Marquardt floor
-        to 1e3-1e6 for the rest of the solve (docs/al.md section 3). A row whose linearized
+        to 1e3-1e10 for the rest of the solve (docs/al.md section 3). A row whose linearized
         value ``c + J d`` crosses its kink enters the model as ``mu/2 (J_i d - tau_i)^2``
         with ``tau_i = b_i + lam_i/mu - c_i`` (its active piece, exact for the linearized
         row): in the augmented system the row turns active with right-hand side ``tau_i``.
@@ -184,21 +184,20 @@ class NewtonInner(InnerSolver):
         if not self.KINK_ROUNDS or not model.m or self._aug is None:
             return d
         c = model.constraint_values(x)
-        kink = model.lam / model.mu
         tau = np.zeros(model.m)
         for _ in range(self.KINK_ROUNDS):
-            t = c + model.jac_times(x, d) - kink
-            low, high = t <= model.lbg, t >= model.ubg
-            on = ~active & (low | high)
+            _, s = model.linearized_rows(x, d)
+            on = ~active & ((s <= model.lbg) | (s >= model.ubg))
             if not on.any():
                 break
-            tau[on] = np.where(low, model.lbg, model.ubg)[on] + kink[on] - c[on]
+            tau[on] = (s + model.lam / model.mu - c)[on]  # s is the bound b_i there
             grown = active | on
             K = self._aug.matrix(hv, jv, free, grown, model.mu, delta or self.DELTA_TINY)
             self.factorizations += 1
-            if not self._aug.factorize(K):  # not expected (see above): the step without
-                K = self._aug.matrix(hv, jv, free, active, model.mu,
+            if not self._aug.factorize(K):  # not expected (see above): back to the last
+                K = self._aug.matrix(hv, jv, free, active, model.mu,  # step's matrix
                                      delta or self.DELTA_TINY)
+                self.factorizations += 1
                 self._aug.factorize(K)
                 break
             active = grown

@@ -298,12 +298,17 @@ class ALModel:
         this independent ``y`` instead of ``lam - mu r(x)``, whose error ``mu O(||d||^2)``
         makes the primal model useless for steps longer than ``mu^-1/2``.
         """
-        p = self._with_gradient(x)
         if not self.m:
             return np.zeros(0)
-        cl = p.c + self._j_times(p, d)
-        sl = np.minimum(np.maximum(cl - self.lam / self.mu, self.lbg), self.ubg)
+        cl, sl = self.linearized_rows(x, d)
         return self.lam - self.mu * (cl - sl)
+
+    def linearized_rows(self, x: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(c + J d, its slack after the magic step)``: the rows at ``x + d`` as the Newton
+        model sees them (a slack at a bound: the row is on its active piece there)."""
+        p = self._with_gradient(x)
+        cl = p.c + self._j_times(p, d)
+        return cl, np.minimum(np.maximum(cl - self.lam / self.mu, self.lbg), self.ubg)
 
     # ------------------------------------------------------------------ derived measures
     def active_rows(self, p: _Point) -> np.ndarray:
