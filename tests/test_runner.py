@@ -154,6 +154,22 @@ def test_relax_homotopy_totals_and_one_continuing_trace():
     assert trace[-1]["n_grad"] <= row["n_grad"]  # the trace never exceeds the total count
 
 
+def test_relax_homotopy_out_of_time_returns_the_stage_it_solved():
+    """When the budget runs out the last stage that ran stands: its result is verified on its
+    own NLP and the message names its eps (it named, and verified on, the next stage's, which
+    never ran: al on quadruped-walk stopped in the eps = 1e-4 stage and said 1e-05)."""
+    from robobench.bench.worker import HOMOTOPY_EPS, _solve_homotopy
+    from robobench.problems import build_problem
+    from robobench.solvers import get_solver
+
+    nlp = build_problem("mpcc-toy", "scholtes:1")
+    res, stage = _solve_homotopy(get_solver("ipopt")(), nlp, nlp.x0, None, None,
+                                 {"max_time": 1e-9})
+    assert stage.eps_comp == HOMOTOPY_EPS[0]
+    assert res.message.startswith(f"homotopy stage eps={HOMOTOPY_EPS[0]:g}:"), res.message
+    assert {row["stage"] for row in res.trace} == {0}
+
+
 # ---------------------------------------------------------------- limits and budgets (issue 10, 14)
 META = ("family", "robot", "n", "m", "n_eq", "n_comp", "f_best")
 

@@ -123,10 +123,10 @@ def _solve_homotopy(solver, nlp: NLP, x0, lg0, lx0, options) -> tuple[Result, NL
     x, lg, lx = x0, lg0, lx0
     budget = float(options.get("max_time", math.inf))
     for k, eps in enumerate(HOMOTOPY_EPS):
-        stage = nlp.with_eps(eps)
         left = budget - wall
         if k and left <= 0:
-            break  # the stages share the time budget: the last stage's result stands
+            break  # the stages share the time budget: the last stage's result (and NLP) stands
+        stage = nlp.with_eps(eps)
         res = solver.solve(stage, x, lg, lx, {**options, "max_time": left}
                            if math.isfinite(budget) else options)
         # this stage's rows continue the sequence: offsets are the totals of earlier stages
