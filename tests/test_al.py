@@ -629,6 +629,37 @@ def test_newton_step_models_the_rows_it_switches_on(monkeypatch: pytest.MonkeyPa
     assert plain.counters["n_f"] >= 4 * res.counters["n_f"]
 
 
+@pytest.mark.parametrize("pairs", [5, 100])  # dense reduced matrix / sparse augmented system
+def test_newton_free_step_answers_the_binding_move(monkeypatch: pytest.MonkeyPatch,
+                                                   pairs: int) -> None:
+    """Pairs ``a >= 0, b`` with ``f = K/2 (a - b)^2 + 1/2 (b + 1)^2`` from ``a = 9e-4, b = 0``:
+    ``a`` is binding (within eps of its bound, pushed onto it), the stiff coupling ``K = 1e6``
+    ties ``b`` to it. The free step computed from where ``a`` lands (inner_newton
+    ``_coupled_step``) is the minimiser ``a = 0, b = -1/(K+1)``, taken in one inner
+    iteration; Bertsekas' step keeps ``b`` near ``a``'s old value, phi rises (by ~K/2 9e-4^2
+    per pair) and the search has to cut it."""
+    from robobench.solvers.al import inner_newton
+
+    big = 1e6
+    z = ca.SX.sym("z", 2 * pairs)
+    a, b = z[0::2], z[1::2]
+    lbx = np.tile([0.0, -INF], pairs)
+    nlp = NLP(ProblemDef(name="binding", family="test", x=z,
+                         f=0.5 * big * ca.sumsqr(a - b) + 0.5 * ca.sumsqr(b + 1),
+                         g=b, lbg=-INF * np.ones(pairs), ubg=10.0 * np.ones(pairs),
+                         lbx=lbx, ubx=INF * np.ones(2 * pairs),
+                         x0=np.tile([9e-4, 0.0], pairs)))
+    assert ALModel(nlp).dense == (2 * pairs <= 150)
+    res, ver = solve(nlp, nlp.x0)
+    assert_verified(res, ver)
+    np.testing.assert_allclose(res.x[1::2], -1 / (big + 1), rtol=1e-6)
+    assert res.inner_iterations == 1 and res.solver_specific["uncoupled_steps"] == 0
+    monkeypatch.setattr(inner_newton.NewtonInner, "COUPLED", False)
+    plain, ver = solve(nlp, nlp.x0)
+    assert_verified(plain, ver)
+    assert plain.counters["n_f"] >= 3 * res.counters["n_f"]
+
+
 def test_newton_inner_sparse_run_is_quiet_and_factorizes(capfd: pytest.CaptureFixture) -> None:
     """A sparse contact instance with the default inner solver: verified, one numeric
     factorization (or a few, with inertia corrections) per inner iteration, and nothing on

@@ -5,9 +5,12 @@ simple constraints", SIAM J. Control Optim. 20, 1982) on ``min phi(x)`` over the
 Newton system of each iteration solved exactly:
 
 1. *epsilon-active set*: a variable within ``eps = min(EPS0, ||x - P(x - g)||_inf)`` of a bound
-   whose gradient pushes it out of the box is *binding* and moves by ``-g`` (clipped onto the
-   bound); the others are free.
-2. *Newton step on the free variables*: ``(B_FF + delta I) d_F = -g_F`` with ``B`` the
+   whose gradient pushes it out of the box is *binding* and moves to ``P(x - g)``; the
+   others are free.
+2. *Newton step on the free variables* from where the binding ones land, as L-BFGS-B's
+   subspace minimization starts from its Cauchy point: ``(B_FF + delta I) d_F = -g_F -
+   B_FB d_B`` (``_coupled_step``; Bertsekas' own step, without ``B_FB d_B``, when that is no
+   descent direction), with ``B`` the
    generalized Hessian of phi, whose curvature term uses the primal-dual multiplier estimate
    (``hessian=pd``, model.py ``linearized_multipliers``) or the primal one. For sparse models
    the system is the quasi-definite augmented system of augmented.py, factorized by LDL' on a
@@ -56,6 +59,8 @@ class NewtonInner(InnerSolver):
     DELTA_TINY = 1e-9
     #: active-set rounds that add the rows a step would switch on (``_across_kinks``)
     KINK_ROUNDS = 5
+    #: the free variables' step answers the binding variables' move (``solve``)
+    COUPLED = True
     #: a trial whose predicted decrease is below this many round-off units of phi is judged
     #: by the projected gradient: backtracking further only spends evaluations on noise
     NOISE_FACTOR = 100.0
@@ -82,6 +87,8 @@ class NewtonInner(InnerSolver):
         self.soc_steps = 0
         #: rows added to a step's model by ``_across_kinks``
         self.kink_rows = 0
+        #: iterations whose coupled step was no descent direction (``solve``)
+        self.uncoupled = 0
         #: Levenberg-Marquardt floor of the regularization, raised when the search has to
         #: cut the step hard and lowered when full steps pass
         self.lm = 0.0
@@ -113,14 +120,22 @@ class NewtonInner(InnerSolver):
             yield delta
             delta *= kappa
 
-    def _step(self, x: np.ndarray, g: np.ndarray, free: np.ndarray) -> np.ndarray | None:
-        """Regularized Newton step on the free variables (zero elsewhere), or None. Keeps the
-        factorization in ``self._solve`` for the second-order correction."""
+    def _step(self, x: np.ndarray, g: np.ndarray, free: np.ndarray,
+              d_bind: np.ndarray) -> np.ndarray | None:
+        """Regularized Newton step on the free variables from the point where the binding
+        ones have moved by ``d_bind`` (zero on the free ones), or None; the step returned
+        is the whole move, ``d_bind`` included. Keeps the factorization in ``self._solve``
+        for the second-order correction."""
         model = self.model
         y = self.y_h if self.pd else (model.lam if self.gn else None)
         self._solve = None
+        coupled = self.COUPLED and bool(np.any(d_bind))
         if self._aug is not None:
             hv, jv, active = model.kkt_values(x, y)
+            bx, bc = -g, np.zeros(model.m)
+            if coupled:
+                bx = -g - model.hess_values_times(hv, d_bind)
+                bc = -model.jac_times(x, d_bind)
             for delta in self._deltas():
                 K = self._aug.matrix(hv, jv, free, active, model.mu, delta or self.DELTA_TINY)
                 self.factorizations += 1
@@ -129,13 +144,15 @@ class NewtonInner(InnerSolver):
                     shift = None if delta else \
                         np.concatenate([free * self.DELTA_TINY, np.zeros(model.m)])
                     self._solve = partial(self._sparse_solve, K, shift, free, active)
-                    d = self._solve(-g, np.zeros(model.m))
-                    return self._across_kinks(x, g, d, hv, jv, free, active, delta, shift)
+                    d = self._solve(bx, bc) + d_bind
+                    return self._across_kinks(x, bx, bc, d, d_bind, hv, jv, free, active,
+                                              delta, shift)
             return None
         idx = np.flatnonzero(free)
         if idx.size == 0:
-            return np.zeros(model.n)
+            return d_bind.copy()
         B = model.hess(x, y)
+        bx = -g - B @ d_bind if coupled else -g
         if idx.size == model.n:
             Bf = B if isinstance(B, np.ndarray) else B.toarray()
         else:
@@ -153,16 +170,17 @@ class NewtonInner(InnerSolver):
             L, info = dpotrf(Bd, lower=1, clean=0)
             if info == 0:
                 self._solve = partial(self._dense_solve, L, idx, x)
-                d = self._solve(-g, np.zeros(model.m))
+                d = self._solve(bx, np.zeros(model.m)) + d_bind
                 if np.all(np.isfinite(d)):
                     self._remember(delta)
                     return d
         self._solve = None
         return None
 
-    def _across_kinks(self, x: np.ndarray, g: np.ndarray, d: np.ndarray, hv: np.ndarray,
-                      jv: np.ndarray, free: np.ndarray, active: np.ndarray, delta: float,
-                      shift: np.ndarray | None) -> np.ndarray:
+    def _across_kinks(self, x: np.ndarray, bx: np.ndarray, bc: np.ndarray, d: np.ndarray,
+                      d_bind: np.ndarray, hv: np.ndarray, jv: np.ndarray, free: np.ndarray,
+                      active: np.ndarray, delta: float, shift: np.ndarray | None
+                      ) -> np.ndarray:
         """The Newton step with the rows it would switch on in its model (``KINK_ROUNDS``
         primal-dual active-set rounds on the augmented system).
 
@@ -179,7 +197,8 @@ class NewtonInner(InnerSolver):
         with ``tau_i = b_i + lam_i/mu - c_i`` (its active piece, exact for the linearized
         row): in the augmented system the row turns active with right-hand side ``tau_i``.
         Rows only join (no cycling); the inertia cannot change (the added terms are
-        positive semidefinite), so the regularization ``delta`` stays."""
+        positive semidefinite), so the regularization ``delta`` stays. ``(bx, bc)`` is the
+        right-hand side of the step without the added rows (``d_bind`` moved out of it)."""
         model = self.model
         if not self.KINK_ROUNDS or not model.m or self._aug is None:
             return d
@@ -203,7 +222,7 @@ class NewtonInner(InnerSolver):
             active = grown
             self.kink_rows += int(on.sum())
             self._solve = partial(self._sparse_solve, K, shift, free, active)
-            d = self._solve(-g, tau)
+            d = self._solve(bx, bc + tau) + d_bind
         return d
 
     def _sparse_solve(self, K: object, shift: np.ndarray | None, free: np.ndarray,
@@ -255,6 +274,28 @@ class NewtonInner(InnerSolver):
             self.lm = max(self.LM_UP * self.lm, self.DELTA0)
         elif backtracks <= 1:
             self.lm = self.lm / self.LM_UP if self.lm > self.DELTA0 else 0.0
+
+    def _coupled_step(self, x: np.ndarray, g: np.ndarray, binding: np.ndarray
+                      ) -> np.ndarray | None:
+        """The Newton step of the free variables from the point where the binding ones have
+        moved to ``P(x - g)``, as L-BFGS-B's subspace minimization starts from its Cauchy
+        point (Byrd, Lu, Nocedal & Zhu 1995): ``B_FF d_F = -g_F - B_FB d_B``; or None when
+        there is nothing to couple or the result is no descent direction.
+
+        Bertsekas' step leaves ``d_F`` blind to ``d_B``. A binding variable has a small
+        gradient but, through the rows at ``mu`` it enters, a large curvature: on
+        quadruped-walk (N = 20, mu = 1e5) moving 31 of them by at most 4.4e-4 onto their
+        bounds, with the free variables held, raised phi by 2.8e-2 while the whole model
+        predicted a decrease of 3.8e-4, and the search halved the step ~10 times."""
+        l, u = self._l, self._u
+        d_bind = np.where(binding, np.minimum(np.maximum(x - g, l), u) - x, 0.0)
+        if not self.COUPLED or not np.any(d_bind):
+            return None
+        d = self._step(x, g, ~binding, d_bind)
+        if d is not None and float(g @ (np.minimum(np.maximum(x + d, l), u) - x)) >= 0.0:
+            self.uncoupled += 1
+            return None
+        return d
 
     # ---------------------------------------------------------------- search
     def _search(self, x: np.ndarray, g: np.ndarray, d: np.ndarray, phi: float, pgn: float,
@@ -315,10 +356,12 @@ class NewtonInner(InnerSolver):
             it += 1
             eps = min(self.EPS0, pgn)
             binding = ((x - l <= eps) & (g > 0)) | ((u - x <= eps) & (g < 0))
-            d = self._step(x, g, ~binding)
-            if d is None:
-                d = -g  # no factorization: a projected gradient step
-            d[binding] = -g[binding]
+            d = self._coupled_step(x, g, binding)
+            if d is None:  # the uncoupled step (Bertsekas' own), descent by construction
+                d = self._step(x, g, ~binding, np.zeros(model.n))
+                if d is None:
+                    d = -g  # no factorization: a projected gradient step
+                d[binding] = -g[binding]
             xt, roundoff = self._search(x, g, d, phi, pgn)
             if xt is None and d is not None:
                 xt, roundoff = self._search(x, g, -g, phi, pgn, False)  # steepest descent fallback

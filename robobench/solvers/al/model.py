@@ -274,6 +274,13 @@ class ALModel:
         lam_g = -(p.y if y is None else y) * self.dg
         return self.nlp.hess_values(x, lam_g, 1.0), p.jv, self.active_rows(p)
 
+    def hess_values_times(self, hv: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """``H v`` for Hessian values ``hv`` in the NLP's (lower-triangle) triplet pattern,
+        as :meth:`kkt_values` returns them: both triangles, the diagonal once."""
+        hr, hc, off = self._hr, self._hc, self._hoff
+        return (np.bincount(hr, weights=hv * v[hc], minlength=self.n)
+                + np.bincount(hc[off], weights=hv[off] * v[hr[off]], minlength=self.n))
+
     def jac_times(self, x: np.ndarray, d: np.ndarray) -> np.ndarray:
         """J(x) d for the (scaled) rows, from the cached Jacobian."""
         return self._j_times(self._with_gradient(x), d)

@@ -256,6 +256,7 @@ def outer_loop(nlp: NLP, model: ALModel, x: np.ndarray, lam_g0: np.ndarray | Non
                          "regularized_steps": int(getattr(inner, "regularized", 0)),
                          "soc_steps": int(getattr(inner, "soc_steps", 0)),
                          "kink_rows": int(getattr(inner, "kink_rows", 0)),
+                         "uncoupled_steps": int(getattr(inner, "uncoupled", 0)),
                          "kkt_newton_attempts": accel.attempts if accel else 0,
                          "kkt_newton_steps": accel.steps if accel else 0,
                          "feas_final": float(rn), "pg_final": float(pg)},
