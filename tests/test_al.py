@@ -86,18 +86,28 @@ def test_mpcc_toy_product_eq(inner: str) -> None:
     assert nlp.comp_residual(res.x) < 1e-6
 
 
-def test_acceptable_end_game_replaces_an_unverifiable_point() -> None:
+def test_acceptable_end_game_replaces_an_unverifiable_point(
+        monkeypatch: pytest.MonkeyPatch) -> None:
     """Stopped after 8 outer iterations, al's point on mpcc-bard3 is 1.2e-5 infeasible with
-    min(G, H) 2.4e-6; the tightened problem, from there, also stops at max_iter but within
-    acceptable_tol (a row side within 4e-7 of 0). That point, not the AL's, is returned."""
+    min(G, H) 2.4e-6; the tightened problem, started as before (unmapped multipliers, penalty
+    10), also stops at max_iter but within acceptable_tol (a row side within 4e-7 of 0).
+    That point, not the AL's, is returned. Started from the mapped multipliers at penalty
+    1e4 (the default) the tightened problem converges, in fewer outer iterations."""
     nlp = build_problem("mpcc-bard3", "product-eq")
     raw, raw_ver = solve(nlp, nlp.x0, max_iter=8, comp_polish=False)
     assert raw.status == Status.MAX_ITER and not raw_ver.verified
+    default, default_ver = solve(nlp, nlp.x0, max_iter=8)
+    monkeypatch.setattr(end_game, "MAP_MULTIPLIERS", False)
+    monkeypatch.setattr(end_game, "TIGHTENED_MU0", 0.0)
     res, ver = solve(nlp, nlp.x0, max_iter=8)
     assert res.solver_specific["polish"]["polish_status"] == "acceptable"
     assert res.status == Status.ACCEPTABLE and "end game" in res.message
     assert_verified(res, ver)  # with its own multipliers, mapped at the tightened point
     assert nlp.comp_residual(res.x) < 1e-6
+    polished = default.solver_specific["polish"]
+    assert polished["polish_status"] == "converged" and default.status == Status.CONVERGED
+    assert polished["polish_iterations"] < res.solver_specific["polish"]["polish_iterations"]
+    assert_verified(default, default_ver)
 
 
 def test_acceptable_needs_the_nlps_own_rows_within_tolerance() -> None:
@@ -147,6 +157,34 @@ def test_failed_early_end_game_tries_leave_the_al_run_unchanged() -> None:
     np.testing.assert_array_equal(res.x, plain.x)
     np.testing.assert_array_equal(res.lam_g, plain.lam_g)
     assert "early_end_game" not in plain.solver_specific
+
+
+@pytest.mark.parametrize("problem", ["mpcc-bard3", "arm-two-walls:N=6,friction=noslip"])
+def test_tightened_problem_starts_stationary_with_mapped_multipliers(problem: str) -> None:
+    """At a verified solution of the product transcription, the AL's multipliers mapped onto
+    the tightened problem (complementarity.tightened_multipliers: product rows to 0, a fixed
+    row side ``G_k = 0`` gets ``nu_k H_k``) make that point stationary for the TNLP's
+    augmented Lagrangian; passed on unmapped (as the end game did), the product rows'
+    multipliers leave a projected gradient of order one."""
+    from robobench.solvers.al import complementarity as comp
+    from robobench.solvers.al.warm import initial_multipliers
+
+    nlp = build_problem(problem, "product-eq")
+    res, ver = solve(nlp, nlp.x0, comp_polish=False)
+    assert_verified(res, ver)
+    model = ALModel(nlp)
+    sides = comp.side_values(nlp, model, res.x)
+    branch = comp.identify(*sides)
+    pg = {}
+    with comp.Tightened(nlp, model, branch):
+        x = model.project(res.x)
+        for tag, lam_g in (("mapped", comp.tightened_multipliers(nlp, branch, res.lam_g,
+                                                                  *sides)),
+                           ("unmapped", res.lam_g)):
+            lam, _ = initial_multipliers(model, x, lam_g, "primal-dual")
+            model.set_multipliers(lam, 1e4)
+            pg[tag] = model.pg_norm(x)
+    assert pg["mapped"] < 1e-5 < 1e-2 < pg["unmapped"]
 
 
 # ------------------------------------------------------------------------------ random QPs

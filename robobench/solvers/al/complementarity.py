@@ -183,3 +183,31 @@ def original_multipliers(nlp: NLP, branch: Branch, lam_g: np.ndarray, lam_x: np.
                 lam_g[rows[k]] += vec[i] / other
                 vec[i] = 0.0
     return lam_g, lam_x
+
+
+def tightened_multipliers(nlp: NLP, branch: Branch, lam_g: np.ndarray, G: np.ndarray,
+                          H: np.ndarray) -> np.ndarray:
+    """The product transcription's row multipliers (the AL's, at the point whose sides are
+    ``(G, H)``) as a start for the TNLP: the inverse of :func:`original_multipliers`.
+
+    In the TNLP a product row is free, so its multiplier is 0, and a fixed row side
+    ``G_k = 0`` carries what the product row's gradient ``H_k grad G_k`` carried:
+    ``nu_k H_k``. Passed on unmapped, the product rows' multipliers made the TNLP's first
+    subproblems (penalty 10) leave the AL's point (quadruped-walk N = 20: ``||c - s||``
+    1.98 at the first outer iteration, docs/locomotion.md). A variable side has no row
+    multiplier in the AL (the box is projected), and a biactive pair's product multiplier
+    cannot be split: both just lose it."""
+    lam_g = lam_g.copy()
+    rows = nlp.comp_form_rows
+    for k in range(len(rows)):
+        nu = lam_g[rows[k]]
+        lam_g[rows[k]] = 0.0
+        if branch.fix_G[k] and branch.fix_H[k]:
+            continue
+        for fixed, where, other in ((branch.fix_G[k], nlp.comp_sides[0][k], H[k]),
+                                    (branch.fix_H[k], nlp.comp_sides[1][k], G[k])):
+            kind, i = where
+            if fixed and kind == "g":
+                lam_g[i] += nu * other
+    return lam_g
+

@@ -43,6 +43,15 @@ INNER_DONE = ("converged", "accelerated")
 #: an early try gets max(EARLY_MIN_TIME, EARLY_TIME_SHARE * time spent so far) seconds: a
 #: wrong schedule costs at most half again the run so far
 EARLY_MIN_TIME, EARLY_TIME_SHARE = 10.0, 0.5
+#: the TNLP starts from the AL's multipliers mapped onto its rows (tightened_multipliers)
+MAP_MULTIPLIERS = True
+#: ... and, with inner=newton and mu0 auto, at the penalty of problems without pairs (outer.py
+#: NEWTON_SCHEDULE), not at their 10: its pairs are fixed, so the reason for 10 (a large
+#: first penalty pins degenerate product rows to the branch nearest the start) is gone, and
+#: at 10 the subproblem, started at a near-KKT point with good multipliers, walked away from
+#: it (quadruped-walk:N=10,periodic=1, walk6/cycle20-final seed 0: f 0.47 -> 2.58 in one
+#: inner solve; from 1e4 the TNLP ended acceptable in 18 s, 108 inner iterations)
+TIGHTENED_MU0 = 1e4
 
 @dataclass
 class Settings:
@@ -103,12 +112,16 @@ def solve_tightened(nlp: NLP, model: ALModel, x: np.ndarray, lam_g: np.ndarray |
     before = comp.comp_residual(*sides)
     branch = comp.identify(*sides)
     popts = {**run.opts, "scaling": "none", "warm": "primal-dual"}
+    if TIGHTENED_MU0 and popts["inner"] == "newton" and not float(popts["mu0"]):
+        popts["mu0"] = TIGHTENED_MU0
     with comp.Tightened(nlp, model, branch):
         x0 = model.project(x)
         start = model.residual_norm_unscaled(x0)
         if not start <= comp.START_RESIDUAL:
             return f"start residual {start:.1e}"
-        pol = outer_loop(nlp, model, x0, lam_g, popts, run.tracer, deadline, run.omega_star,
+        lam0 = lam_g if lam_g is None or not MAP_MULTIPLIERS else \
+            comp.tightened_multipliers(nlp, branch, lam_g, *sides)
+        pol = outer_loop(nlp, model, x0, lam0, popts, run.tracer, deadline, run.omega_star,
                          run.eta_star, run.verbose)
     after_sides = comp.side_values(nlp, model, pol.x)
     stationary = pol.status in POLISH_KEPT and comp.strongly_stationary(
