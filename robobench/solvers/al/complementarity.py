@@ -210,4 +210,3 @@ def tightened_multipliers(nlp: NLP, branch: Branch, lam_g: np.ndarray, G: np.nda
             if fixed and kind == "g":
                 lam_g[i] += nu * other
     return lam_g
-

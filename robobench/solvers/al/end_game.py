@@ -26,7 +26,7 @@ import numpy as np
 from robobench.nlp import NLP
 from robobench.solvers.al import complementarity as comp
 from robobench.solvers.al.model import ALModel
-from robobench.solvers.al.outer import outer_loop, summed, work_of
+from robobench.solvers.al.outer import NEWTON_SCHEDULE, outer_loop, summed, work_of
 from robobench.solvers.base import Result, Status, Tracer
 
 #: end-game statuses whose point replaces the AL's: an ``acceptable`` tightened solve (within
@@ -45,13 +45,14 @@ INNER_DONE = ("converged", "accelerated")
 EARLY_MIN_TIME, EARLY_TIME_SHARE = 10.0, 0.5
 #: the TNLP starts from the AL's multipliers mapped onto its rows (tightened_multipliers)
 MAP_MULTIPLIERS = True
-#: ... and, with inner=newton and mu0 auto, at the penalty of problems without pairs (outer.py
-#: NEWTON_SCHEDULE), not at their 10: its pairs are fixed, so the reason for 10 (a large
-#: first penalty pins degenerate product rows to the branch nearest the start) is gone, and
-#: at 10 the subproblem, started at a near-KKT point with good multipliers, walked away from
-#: it (quadruped-walk:N=10,periodic=1, walk6/cycle20-final seed 0: f 0.47 -> 2.58 in one
-#: inner solve; from 1e4 the TNLP ended acceptable in 18 s, 108 inner iterations)
-TIGHTENED_MU0 = 1e4
+#: ... and, where outer.py's auto schedule applies (inner=newton, penalty=nw, mu0 0), at the
+#: penalty of problems without pairs (NEWTON_SCHEDULE), not at their 10: its pairs are
+#: fixed, so the reason for 10 (a large first penalty pins degenerate product rows to the
+#: branch nearest the start) is gone, and at 10 the subproblem, started at a near-KKT point
+#: with good multipliers, walked away from it (quadruped-walk:N=10,periodic=1,
+#: walk6/cycle20-final seed 0: f 0.47 -> 2.58 in one inner solve; from 1e4 the TNLP ended
+#: acceptable in 18 s, 108 inner iterations)
+TIGHTENED_MU0 = NEWTON_SCHEDULE["mu0"]
 
 @dataclass
 class Settings:
@@ -112,7 +113,8 @@ def solve_tightened(nlp: NLP, model: ALModel, x: np.ndarray, lam_g: np.ndarray |
     before = comp.comp_residual(*sides)
     branch = comp.identify(*sides)
     popts = {**run.opts, "scaling": "none", "warm": "primal-dual"}
-    if TIGHTENED_MU0 and popts["inner"] == "newton" and not float(popts["mu0"]):
+    if TIGHTENED_MU0 and popts["inner"] == "newton" and popts["penalty"] == "nw" and \
+            not float(popts["mu0"]):
         popts["mu0"] = TIGHTENED_MU0
     with comp.Tightened(nlp, model, branch):
         x0 = model.project(x)

@@ -129,7 +129,7 @@ class NewtonInner(InnerSolver):
         model = self.model
         y = self.y_h if self.pd else (model.lam if self.gn else None)
         self._solve = None
-        coupled = self.COUPLED and bool(np.any(d_bind))
+        coupled = bool(np.any(d_bind))
         if self._aug is not None:
             hv, jv, active = model.kkt_values(x, y)
             bx, bc = -g, np.zeros(model.m)

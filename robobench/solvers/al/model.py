@@ -50,14 +50,14 @@ class _Point:
     """NLP evaluations at one x, plus the (lam, mu)-dependent quantities derived from them."""
 
     __slots__ = ("x", "key", "f", "c", "gf", "J", "jv", "ver", "s", "r", "phi", "gver", "y",
-                 "grad", "hver", "H", "hy")
+                 "grad", "hver", "H", "hy", "kver", "kkt", "ky")
 
     def __init__(self, x: np.ndarray, f: float, c: np.ndarray):
         self.x, self.f, self.c = x, f, c
         self.key = x.tobytes()
         self.gf = self.J = self.jv = None
-        self.ver = self.gver = self.hver = -1
-        self.s = self.r = self.y = self.grad = self.H = self.hy = None
+        self.ver = self.gver = self.hver = self.kver = -1
+        self.s = self.r = self.y = self.grad = self.H = self.hy = self.kkt = self.ky = None
         self.phi = 0.0
 
 
@@ -267,12 +267,20 @@ class ALModel:
         """(Hessian-of-the-Lagrangian values at multipliers ``y``, Jacobian values, active
         rows) at x, in the NLP's triplet patterns (scaled rows): what the sparse augmented
         system (augmented.py) is assembled from, without forming ``mu J_A'J_A``.
-        ``y=None`` is the primal estimate ``lam - mu r(x)``. One nlp.hess_values call."""
+        ``y=None`` is the primal estimate ``lam - mu r(x)``. One nlp.hess_values call per
+        (x, lam, mu, y), as :meth:`hess`: the newton inner solver's fallback to Bertsekas'
+        step asks again at the same point. Callers must not modify the arrays."""
         p = self._with_gradient(x)
+        ykey = None if y is None else y.tobytes()
+        if p.kver == self._ver and p.ky == ykey:
+            return p.kkt
         if not self.m:
-            return self.nlp.hess_values(x, np.zeros(0), 1.0), np.zeros(0), np.zeros(0, bool)
-        lam_g = -(p.y if y is None else y) * self.dg
-        return self.nlp.hess_values(x, lam_g, 1.0), p.jv, self.active_rows(p)
+            kkt = self.nlp.hess_values(x, np.zeros(0), 1.0), np.zeros(0), np.zeros(0, bool)
+        else:
+            lam_g = -(p.y if y is None else y) * self.dg
+            kkt = self.nlp.hess_values(x, lam_g, 1.0), p.jv, self.active_rows(p)
+        p.kkt, p.kver, p.ky = kkt, self._ver, ykey
+        return kkt
 
     def hess_values_times(self, hv: np.ndarray, v: np.ndarray) -> np.ndarray:
         """``H v`` for Hessian values ``hv`` in the NLP's (lower-triangle) triplet pattern,
